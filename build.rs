@@ -1,0 +1,603 @@
+//! Reads `modelDescription/modelDescription.xml` (the single source of the FMU interface),
+//! checks it, and generates `$OUT_DIR/model_description.rs`:
+//! - the final model description text with its GUID (a v5 UUID of the source text),
+//! - one Rust enum per `<Enumeration>` type,
+//! - typed structs `Parameters`, `CalculatedParameters`, `Inputs`, `Outputs` whose field names
+//!   are the variable names, with the XML start values as defaults,
+//! - the value references (`vr::NAME`), the variable table `VARIABLES` and the accessors
+//!   `Variables::{get,set}_{real,integer,boolean}` that map a value reference onto a field.
+//!
+//! Packaging into the `.fmu` needs the finished cdylib, which does not exist yet when cargo runs
+//! this script; that step is the `package-fmu` binary (see README "How the FMU is built").
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::reader::Reader;
+
+const SOURCE: &str = "modelDescription/modelDescription.xml";
+const GUID_PLACEHOLDER: &str = "@GUID@";
+
+#[derive(Debug, Clone)]
+struct EnumType {
+    name: String,
+    items: Vec<(String, i64, String)>,
+}
+
+#[derive(Debug, Clone)]
+struct Variable {
+    index: usize,
+    name: String,
+    vr: u32,
+    causality: String,
+    variability: String,
+    initial: Option<String>,
+    description: String,
+    type_name: String, // Real, Integer, Boolean, Enumeration
+    declared_type: Option<String>,
+    start: Option<String>,
+    min: Option<String>,
+    max: Option<String>,
+    unit: Option<String>,
+}
+
+fn attrs(e: &BytesStart) -> BTreeMap<String, String> {
+    e.attributes()
+        .map(|a| {
+            let a = a.expect("malformed attribute in modelDescription.xml");
+            (
+                a.key.as_ref().to_owned(),
+                a.normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                    .expect("malformed attribute value")
+                    .into_owned(),
+            )
+        })
+        .collect()
+}
+
+struct Parsed {
+    model_identifier: String,
+    enums: Vec<EnumType>,
+    variables: Vec<Variable>,
+    outputs: Vec<usize>,
+    initial_unknowns: Vec<usize>,
+    log_categories: Vec<String>,
+}
+
+fn parse(xml: &str) -> Parsed {
+    let mut reader = Reader::from_str(xml);
+    reader.config_mut().trim_text(true);
+    let mut enums: Vec<EnumType> = Vec::new();
+    let mut variables: Vec<Variable> = Vec::new();
+    let mut outputs = Vec::new();
+    let mut initial_unknowns = Vec::new();
+    let mut log_categories = Vec::new();
+    let mut model_identifier = String::new();
+    let mut current_simple_type: Option<String> = None;
+    let mut current_var: Option<Variable> = None;
+    let mut section = String::new();
+    loop {
+        let event = reader
+            .read_event()
+            .expect("modelDescription.xml is not well-formed XML");
+        let (start, is_empty) = match &event {
+            Event::Start(e) => (Some(e.clone()), false),
+            Event::Empty(e) => (Some(e.clone()), true),
+            Event::End(e) => {
+                let name = e.name().as_ref().to_owned();
+                match name.as_str() {
+                    "SimpleType" => current_simple_type = None,
+                    "ScalarVariable" => variables.push(current_var.take().expect("variable")),
+                    "Outputs" | "InitialUnknowns" | "Derivatives" => section.clear(),
+                    _ => {}
+                }
+                (None, false)
+            }
+            Event::Eof => break,
+            _ => (None, false),
+        };
+        let Some(e) = start else { continue };
+        let name = e.name().as_ref().to_owned();
+        let a = attrs(&e);
+        match name.as_str() {
+            "CoSimulation" => model_identifier = a["modelIdentifier"].clone(),
+            "SimpleType" => {
+                current_simple_type = Some(a["name"].clone());
+            }
+            "Enumeration" if current_var.is_none() => {
+                let type_name = current_simple_type
+                    .clone()
+                    .expect("Enumeration outside SimpleType");
+                enums.push(EnumType {
+                    name: type_name,
+                    items: Vec::new(),
+                });
+            }
+            "Item" => {
+                let en = enums.last_mut().expect("Item outside Enumeration");
+                en.items.push((
+                    a["name"].clone(),
+                    a["value"].parse().expect("Item value must be an integer"),
+                    a.get("description").cloned().unwrap_or_default(),
+                ));
+            }
+            "Category" => log_categories.push(a["name"].clone()),
+            "ScalarVariable" => {
+                let var = Variable {
+                    index: variables.len() + 1,
+                    name: a["name"].clone(),
+                    vr: a["valueReference"]
+                        .parse()
+                        .expect("valueReference must be an unsigned integer"),
+                    causality: a
+                        .get("causality")
+                        .cloned()
+                        .unwrap_or_else(|| "local".into()),
+                    variability: a
+                        .get("variability")
+                        .cloned()
+                        .unwrap_or_else(|| "continuous".into()),
+                    initial: a.get("initial").cloned(),
+                    description: a.get("description").cloned().unwrap_or_default(),
+                    type_name: String::new(),
+                    declared_type: None,
+                    start: None,
+                    min: None,
+                    max: None,
+                    unit: None,
+                };
+                assert!(
+                    !var.description.is_empty(),
+                    "variable {} has no description",
+                    var.name
+                );
+                current_var = Some(var);
+                if is_empty {
+                    panic!("ScalarVariable {} has no type element", a["name"]);
+                }
+            }
+            "Real" | "Integer" | "Boolean" | "Enumeration" | "String" if current_var.is_some() => {
+                let var = current_var.as_mut().expect("variable");
+                var.type_name = name.clone();
+                var.declared_type = a.get("declaredType").cloned();
+                var.start = a.get("start").cloned();
+                var.min = a.get("min").cloned();
+                var.max = a.get("max").cloned();
+                var.unit = a.get("unit").cloned();
+            }
+            "Outputs" | "InitialUnknowns" | "Derivatives" => section = name.clone(),
+            "Unknown" => {
+                let index: usize = a["index"]
+                    .parse()
+                    .expect("Unknown index must be an integer");
+                match section.as_str() {
+                    "Outputs" => outputs.push(index),
+                    "InitialUnknowns" => initial_unknowns.push(index),
+                    _ => {}
+                }
+            }
+            _ => {}
+        }
+    }
+    Parsed {
+        model_identifier,
+        enums,
+        variables,
+        outputs,
+        initial_unknowns,
+        log_categories,
+    }
+}
+
+/// The checks that keep the hand-written parts of the XML (value references, ModelStructure)
+/// consistent with the variable list: a mistake fails the build, not an importer.
+fn check(p: &Parsed) {
+    let mut seen = BTreeSet::new();
+    for v in &p.variables {
+        assert!(
+            seen.insert(v.vr),
+            "value reference {} used twice ({})",
+            v.vr,
+            v.name
+        );
+        assert!(!v.type_name.is_empty(), "variable {} has no type", v.name);
+        if v.type_name == "Enumeration" {
+            let t = v
+                .declared_type
+                .as_ref()
+                .expect("Enumeration without declaredType");
+            assert!(
+                p.enums.iter().any(|e| &e.name == t),
+                "unknown declaredType {t}"
+            );
+        }
+        let needs_start = matches!(v.causality.as_str(), "parameter" | "input");
+        assert_eq!(
+            needs_start,
+            v.start.is_some(),
+            "start value of {} is wrong for its causality",
+            v.name
+        );
+    }
+    let outputs: Vec<usize> = p
+        .variables
+        .iter()
+        .filter(|v| v.causality == "output")
+        .map(|v| v.index)
+        .collect();
+    assert_eq!(
+        outputs, p.outputs,
+        "ModelStructure/Outputs must list every output, in order"
+    );
+    let expected_initial: Vec<usize> = p
+        .variables
+        .iter()
+        .filter(|v| {
+            v.causality == "calculatedParameter"
+                || (v.causality == "output"
+                    && matches!(
+                        v.initial.as_deref(),
+                        None | Some("approx") | Some("calculated")
+                    ))
+        })
+        .map(|v| v.index)
+        .collect();
+    assert_eq!(
+        expected_initial, p.initial_unknowns,
+        "ModelStructure/InitialUnknowns must list the outputs and calculated parameters, in order"
+    );
+}
+
+fn rust_type(v: &Variable) -> String {
+    match v.type_name.as_str() {
+        "Real" => "f64".into(),
+        "Integer" => "i32".into(),
+        "Boolean" => "bool".into(),
+        "Enumeration" => v.declared_type.clone().expect("declared type"),
+        other => panic!("type {other} of {} is not supported", v.name),
+    }
+}
+
+fn rust_value(v: &Variable, enums: &[EnumType]) -> String {
+    match (v.type_name.as_str(), v.start.as_deref()) {
+        ("Real", Some(s)) => {
+            let x: f64 = s.parse().expect("Real start");
+            format!("{x:?}_f64")
+        }
+        ("Real", None) => "0.0".into(),
+        ("Integer", Some(s)) => format!("{}_i32", s.parse::<i32>().expect("Integer start")),
+        ("Integer", None) => "0".into(),
+        ("Boolean", Some(s)) => (s == "true" || s == "1").to_string(),
+        ("Boolean", None) => "false".into(),
+        ("Enumeration", start) => {
+            let t = v.declared_type.as_ref().expect("declared type");
+            let en = enums.iter().find(|e| &e.name == t).expect("enum");
+            let item = match start {
+                Some(s) => {
+                    let value: i64 = s.parse().expect("Enumeration start");
+                    en.items
+                        .iter()
+                        .find(|i| i.1 == value)
+                        .expect("start is no item")
+                }
+                None => &en.items[0],
+            };
+            format!("{t}::{}", item.0)
+        }
+        _ => unreachable!(),
+    }
+}
+
+fn opt_f64(s: &Option<String>) -> String {
+    match s {
+        Some(s) => format!("Some({:?})", s.parse::<f64>().expect("min/max")),
+        None => "None".into(),
+    }
+}
+
+fn camel(s: &str) -> String {
+    let mut out = String::new();
+    let mut up = true;
+    for c in s.chars() {
+        if c == '_' || c == '-' {
+            up = true;
+        } else if up {
+            out.extend(c.to_uppercase());
+            up = false;
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
+    let mut o = String::new();
+    let vars = &p.variables;
+    writeln!(o, "// @generated by build.rs from {SOURCE}: do not edit.").unwrap();
+    writeln!(
+        o,
+        "pub const MODEL_IDENTIFIER: &str = {:?};",
+        p.model_identifier
+    )
+    .unwrap();
+    writeln!(o, "pub const GUID: &str = {guid:?};").unwrap();
+    writeln!(o, "pub const MODEL_DESCRIPTION_XML: &str = {final_xml:?};").unwrap();
+    writeln!(
+        o,
+        "pub const LOG_CATEGORIES: &[&str] = &{:?};",
+        p.log_categories
+    )
+    .unwrap();
+
+    for en in &p.enums {
+        writeln!(
+            o,
+            "\n/// Enumeration type `{}` of the model description.",
+            en.name
+        )
+        .unwrap();
+        writeln!(
+            o,
+            "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]\n#[repr(i32)]"
+        )
+        .unwrap();
+        writeln!(o, "pub enum {} {{", en.name).unwrap();
+        for (name, value, desc) in &en.items {
+            writeln!(o, "    /// {desc}\n    {name} = {value},").unwrap();
+        }
+        writeln!(o, "}}\nimpl {} {{", en.name).unwrap();
+        let allowed: Vec<String> = en
+            .items
+            .iter()
+            .map(|i| format!("{} ({})", i.1, i.0))
+            .collect();
+        writeln!(
+            o,
+            "    pub const ALLOWED: &'static str = {:?};",
+            allowed.join(", ")
+        )
+        .unwrap();
+        writeln!(
+            o,
+            "    pub fn from_i32(value: i32) -> Option<Self> {{ match value {{"
+        )
+        .unwrap();
+        for (name, value, _) in &en.items {
+            writeln!(o, "        {value} => Some(Self::{name}),").unwrap();
+        }
+        writeln!(o, "        _ => None }} }}").unwrap();
+        writeln!(o, "    pub fn name(self) -> &'static str {{ match self {{").unwrap();
+        for (name, _, _) in &en.items {
+            writeln!(o, "        Self::{name} => {name:?},").unwrap();
+        }
+        writeln!(o, "    }} }}\n}}").unwrap();
+    }
+
+    let groups = [
+        ("Parameters", "parameter", "parameters"),
+        ("CalculatedParameters", "calculatedParameter", "calculated"),
+        ("Inputs", "input", "inputs"),
+        ("Outputs", "output", "outputs"),
+    ];
+    for (ty, causality, _) in groups {
+        writeln!(
+            o,
+            "\n/// Variables with causality `{causality}`; field names are the FMI names."
+        )
+        .unwrap();
+        writeln!(
+            o,
+            "#[allow(non_snake_case)]\n#[derive(Clone, Debug, PartialEq)]\npub struct {ty} {{"
+        )
+        .unwrap();
+        for v in vars.iter().filter(|v| v.causality == causality) {
+            let unit = v
+                .unit
+                .as_deref()
+                .map(|u| format!(" [{u}]"))
+                .unwrap_or_default();
+            writeln!(
+                o,
+                "    /// {}{unit}\n    pub {}: {},",
+                v.description,
+                v.name,
+                rust_type(v)
+            )
+            .unwrap();
+        }
+        writeln!(
+            o,
+            "}}\nimpl Default for {ty} {{\n    fn default() -> Self {{ Self {{"
+        )
+        .unwrap();
+        for v in vars.iter().filter(|v| v.causality == causality) {
+            writeln!(o, "        {}: {},", v.name, rust_value(v, &p.enums)).unwrap();
+        }
+        writeln!(o, "    }} }}\n}}").unwrap();
+    }
+    writeln!(
+        o,
+        "\n/// Every variable of the model, grouped by causality."
+    )
+    .unwrap();
+    writeln!(
+        o,
+        "#[derive(Clone, Debug, Default, PartialEq)]\npub struct Variables {{"
+    )
+    .unwrap();
+    for (ty, _, field) in groups {
+        writeln!(o, "    pub {field}: {ty},").unwrap();
+    }
+    writeln!(o, "}}").unwrap();
+
+    writeln!(o, "\n/// Value references, named as the variables.\n#[allow(non_upper_case_globals)]\npub mod vr {{").unwrap();
+    for v in vars {
+        writeln!(o, "    pub const {}: u32 = {};", v.name, v.vr).unwrap();
+    }
+    writeln!(o, "}}").unwrap();
+
+    writeln!(o, "\npub static VARIABLES: &[VariableInfo] = &[").unwrap();
+    for v in vars {
+        let base = match v.type_name.as_str() {
+            "Real" => "BaseType::Real",
+            "Integer" | "Enumeration" => "BaseType::Integer",
+            "Boolean" => "BaseType::Boolean",
+            _ => "BaseType::String",
+        };
+        let allowed = match &v.declared_type {
+            Some(t) => format!("Some({t}::ALLOWED)"),
+            None => "None".into(),
+        };
+        writeln!(
+            o,
+            "    VariableInfo {{ name: {:?}, value_reference: {}, base_type: {base}, causality: Causality::{}, variability: Variability::{}, description: {:?}, unit: {:?}, min: {}, max: {}, enumeration_items: {allowed} }},",
+            v.name, v.vr, camel(&v.causality), camel(&v.variability), v.description,
+            v.unit.clone().unwrap_or_default(), opt_f64(&v.min), opt_f64(&v.max)
+        )
+        .unwrap();
+    }
+    writeln!(o, "];").unwrap();
+
+    writeln!(
+        o,
+        "\n/// Position in `VARIABLES` of the variable with this base type and value reference."
+    )
+    .unwrap();
+    writeln!(o, "pub fn variable_index(base_type: BaseType, value_reference: u32) -> Option<usize> {{\n    match (base_type, value_reference) {{").unwrap();
+    for (i, v) in vars.iter().enumerate() {
+        let base = match v.type_name.as_str() {
+            "Real" => "BaseType::Real",
+            "Integer" | "Enumeration" => "BaseType::Integer",
+            "Boolean" => "BaseType::Boolean",
+            _ => "BaseType::String",
+        };
+        writeln!(o, "        ({base}, {}) => Some({i}),", v.vr).unwrap();
+    }
+    writeln!(o, "        _ => None,\n    }}\n}}").unwrap();
+
+    let field_of = |v: &Variable| {
+        let g = groups
+            .iter()
+            .find(|g| g.1 == v.causality)
+            .map(|g| g.2)
+            .unwrap_or("locals");
+        format!("self.{g}.{}", v.name)
+    };
+    let settable = |v: &Variable| matches!(v.causality.as_str(), "parameter" | "input");
+
+    writeln!(
+        o,
+        "\n#[allow(clippy::match_single_binding)]\nimpl Variables {{"
+    )
+    .unwrap();
+    // Real
+    writeln!(
+        o,
+        "    /// Value of a Real variable, `None` for an unknown value reference."
+    )
+    .unwrap();
+    writeln!(o, "    pub fn get_real(&self, value_reference: u32) -> Option<f64> {{ match value_reference {{").unwrap();
+    for v in vars.iter().filter(|v| v.type_name == "Real") {
+        writeln!(o, "        {} => Some({}),", v.vr, field_of(v)).unwrap();
+    }
+    writeln!(o, "        _ => None }} }}").unwrap();
+    writeln!(o, "    /// Writes a settable Real variable (parameter or input); false if there is none with this reference.").unwrap();
+    writeln!(o, "    pub fn set_real(&mut self, value_reference: u32, value: f64) -> bool {{ match value_reference {{").unwrap();
+    for v in vars.iter().filter(|v| v.type_name == "Real" && settable(v)) {
+        writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
+    }
+    writeln!(o, "        _ => false }} }}").unwrap();
+    // Integer + Enumeration
+    writeln!(o, "    /// Value of an Integer or Enumeration variable.").unwrap();
+    writeln!(o, "    pub fn get_integer(&self, value_reference: u32) -> Option<i32> {{ match value_reference {{").unwrap();
+    for v in vars
+        .iter()
+        .filter(|v| v.type_name == "Integer" || v.type_name == "Enumeration")
+    {
+        let cast = if v.type_name == "Enumeration" {
+            " as i32"
+        } else {
+            ""
+        };
+        writeln!(o, "        {} => Some({}{cast}),", v.vr, field_of(v)).unwrap();
+    }
+    writeln!(o, "        _ => None }} }}").unwrap();
+    writeln!(o, "    /// Writes a settable Integer/Enumeration variable; `Err(())` for a value that is no enumeration item,").unwrap();
+    writeln!(
+        o,
+        "    /// `Ok(false)` if there is no settable variable with this reference."
+    )
+    .unwrap();
+    writeln!(o, "    #[allow(clippy::result_unit_err)]").unwrap();
+    writeln!(o, "    pub fn set_integer(&mut self, value_reference: u32, value: i32) -> Result<bool, ()> {{ match value_reference {{").unwrap();
+    for v in vars
+        .iter()
+        .filter(|v| (v.type_name == "Integer" || v.type_name == "Enumeration") && settable(v))
+    {
+        if v.type_name == "Enumeration" {
+            let t = v.declared_type.as_ref().expect("declared type");
+            writeln!(
+                o,
+                "        {} => {{ {} = {t}::from_i32(value).ok_or(())?; Ok(true) }}",
+                v.vr,
+                field_of(v)
+            )
+            .unwrap();
+        } else {
+            writeln!(
+                o,
+                "        {} => {{ {} = value; Ok(true) }}",
+                v.vr,
+                field_of(v)
+            )
+            .unwrap();
+        }
+    }
+    writeln!(o, "        _ => Ok(false) }} }}").unwrap();
+    // Boolean
+    writeln!(o, "    /// Value of a Boolean variable.").unwrap();
+    writeln!(o, "    pub fn get_boolean(&self, value_reference: u32) -> Option<bool> {{ match value_reference {{").unwrap();
+    for v in vars.iter().filter(|v| v.type_name == "Boolean") {
+        writeln!(o, "        {} => Some({}),", v.vr, field_of(v)).unwrap();
+    }
+    writeln!(o, "        _ => None }} }}").unwrap();
+    writeln!(
+        o,
+        "    /// Writes a settable Boolean variable; false if there is none with this reference."
+    )
+    .unwrap();
+    writeln!(o, "    pub fn set_boolean(&mut self, value_reference: u32, value: bool) -> bool {{ match value_reference {{").unwrap();
+    for v in vars
+        .iter()
+        .filter(|v| v.type_name == "Boolean" && settable(v))
+    {
+        writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
+    }
+    writeln!(o, "        _ => false }} }}").unwrap();
+    writeln!(o, "}}").unwrap();
+    o
+}
+
+fn main() {
+    println!("cargo:rerun-if-changed={SOURCE}");
+    println!("cargo:rerun-if-changed=build.rs");
+    let source =
+        std::fs::read_to_string(SOURCE).expect("cannot read modelDescription/modelDescription.xml");
+    assert!(
+        source.contains(GUID_PLACEHOLDER),
+        "the source XML must carry guid=\"{GUID_PLACEHOLDER}\""
+    );
+    let parsed = parse(&source);
+    check(&parsed);
+    let guid = format!(
+        "{{{}}}",
+        uuid::Uuid::new_v5(&uuid::Uuid::NAMESPACE_OID, source.as_bytes())
+    );
+    let final_xml = source.replace(GUID_PLACEHOLDER, &guid);
+    let code = generate(&parsed, &final_xml, &guid);
+    let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
+    std::fs::write(out.join("model_description.rs"), code).expect("cannot write generated code");
+}

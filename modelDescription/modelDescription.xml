@@ -1,0 +1,237 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  The single source of truth of the FMU's interface.
+  build.rs reads this file, checks it (value references, ModelStructure), replaces the
+  guid placeholder with a name-based UUID of this text, and generates the Rust variable
+  table, value references, typed parameter/output structs and accessors from it.
+  Add a variable here and the Rust code that does not handle it stops compiling.
+-->
+<fmiModelDescription
+  fmiVersion="2.0"
+  modelName="QuarterCarAirSuspension"
+  guid="@GUID@"
+  description="Quarter-car vehicle with a nonlinear air spring, hydraulic damper and point-contact tyre on an ISO 8608 random road; ride comfort by ISO 2631-1 (Wk-weighted r.m.s., VDV, MTVV) and road friendliness by the dynamic load coefficient. After Le Van Quynh and Vi Thi Phuong Thao, eqs. 1-12."
+  author="QuarterCarAirSuspension developers"
+  version="0.1.0"
+  license="MIT OR Apache-2.0"
+  generationTool="quarter_car_air_suspension build.rs"
+  variableNamingConvention="flat"
+  numberOfEventIndicators="0">
+
+  <CoSimulation
+    modelIdentifier="QuarterCarAirSuspension"
+    needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true"
+    canInterpolateInputs="false"
+    maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="false"
+    canSerializeFMUstate="false"
+    providesDirectionalDerivative="false"/>
+
+  <UnitDefinitions>
+    <Unit name="1"/>
+    <Unit name="m"><BaseUnit m="1"/></Unit>
+    <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
+    <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>
+    <Unit name="m/s1.75"/>
+    <Unit name="m2"><BaseUnit m="2"/></Unit>
+    <Unit name="m3"><BaseUnit m="3"/></Unit>
+    <Unit name="1/m"><BaseUnit m="-1"/></Unit>
+    <Unit name="kg"><BaseUnit kg="1"/></Unit>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+    <Unit name="Hz"><BaseUnit s="-1"/></Unit>
+    <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/></Unit>
+    <Unit name="N/m"><BaseUnit kg="1" s="-2"/></Unit>
+    <Unit name="N.s/m"><BaseUnit kg="1" s="-1"/></Unit>
+    <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/></Unit>
+  </UnitDefinitions>
+
+  <TypeDefinitions>
+    <SimpleType name="AirSpringModel" description="Air-spring force law">
+      <Enumeration>
+        <Item name="Nonlinear" value="1" description="Polytropic gas p_e V_e^n = const with stroke-dependent volume and area (eqs. 4, 9)"/>
+        <Item name="Linear" value="2" description="Constant stiffness k_air0 of eq. 8 at design height"/>
+      </Enumeration>
+    </SimpleType>
+    <SimpleType name="RoadSource" description="Where the road elevation under the tyre comes from">
+      <Enumeration>
+        <Item name="Internal" value="1" description="ISO 8608 random road generated inside the FMU (roadClass, roadSeed, n_min, n_max)"/>
+        <Item name="External" value="2" description="Road elevation and its rate from the inputs q_in and dq_in"/>
+      </Enumeration>
+    </SimpleType>
+    <SimpleType name="RoadClass" description="ISO 8608 road class; Gd(n0) is the geometric mean of the class">
+      <Enumeration>
+        <Item name="A" value="1" description="Gd(n0) = 16e-6 m3 (very good)"/>
+        <Item name="B" value="2" description="Gd(n0) = 64e-6 m3 (good)"/>
+        <Item name="C" value="3" description="Gd(n0) = 256e-6 m3 (average)"/>
+        <Item name="D" value="4" description="Gd(n0) = 1024e-6 m3 (poor)"/>
+        <Item name="E" value="5" description="Gd(n0) = 4096e-6 m3 (very poor)"/>
+        <Item name="F" value="6" description="Gd(n0) = 16384e-6 m3"/>
+        <Item name="G" value="7" description="Gd(n0) = 65536e-6 m3"/>
+        <Item name="H" value="8" description="Gd(n0) = 262144e-6 m3"/>
+      </Enumeration>
+    </SimpleType>
+    <SimpleType name="ComfortLevel" description="ISO 2631-1 Annex C comfort reaction, non-overlapping bands at 0.315, 0.63, 1.0, 1.6, 2.5 m/s2">
+      <Enumeration>
+        <Item name="NotUncomfortable" value="1" description="a_wb &lt; 0.315 m/s2"/>
+        <Item name="ALittleUncomfortable" value="2" description="0.315 &lt;= a_wb &lt; 0.63 m/s2"/>
+        <Item name="FairlyUncomfortable" value="3" description="0.63 &lt;= a_wb &lt; 1.0 m/s2"/>
+        <Item name="Uncomfortable" value="4" description="1.0 &lt;= a_wb &lt; 1.6 m/s2"/>
+        <Item name="VeryUncomfortable" value="5" description="1.6 &lt;= a_wb &lt; 2.5 m/s2"/>
+        <Item name="ExtremelyUncomfortable" value="6" description="a_wb &gt;= 2.5 m/s2"/>
+      </Enumeration>
+    </SimpleType>
+  </TypeDefinitions>
+
+  <LogCategories>
+    <Category name="logStatusWarning" description="Messages logged with status fmi2Warning"/>
+    <Category name="logStatusDiscard" description="Messages logged with status fmi2Discard"/>
+    <Category name="logStatusError" description="Messages logged with status fmi2Error"/>
+    <Category name="logStatusFatal" description="Messages logged with status fmi2Fatal"/>
+    <Category name="logCalls" description="Every FMI function call with its arguments"/>
+    <Category name="logSolver" description="Internal solver: substeps, road generation, evaluation window"/>
+    <Category name="logAll" description="All of the above"/>
+  </LogCategories>
+
+  <DefaultExperiment startTime="0" stopTime="200" stepSize="0.005"/>
+
+  <ModelVariables>
+    <!-- 1 --><ScalarVariable name="m_s" valueReference="0" causality="parameter" variability="fixed" description="Sprung mass (vehicle body), paper m_b"><Real unit="kg" start="4871" min="0"/></ScalarVariable>
+    <!-- 2 --><ScalarVariable name="m_u" valueReference="1" causality="parameter" variability="fixed" description="Unsprung mass (axle and wheel), paper m_a"><Real unit="kg" start="1554" min="0"/></ScalarVariable>
+    <!-- 3 --><ScalarVariable name="c" valueReference="2" causality="parameter" variability="fixed" description="Damping coefficient of the hydraulic damper"><Real unit="N.s/m" start="25539" min="0"/></ScalarVariable>
+    <!-- 4 --><ScalarVariable name="k_t" valueReference="3" causality="parameter" variability="fixed" description="Tyre vertical stiffness"><Real unit="N/m" start="1.7933e6" min="0"/></ScalarVariable>
+    <!-- 5 --><ScalarVariable name="c_t" valueReference="4" causality="parameter" variability="fixed" description="Tyre vertical damping"><Real unit="N.s/m" start="2414" min="0"/></ScalarVariable>
+    <!-- 6 --><ScalarVariable name="p_a" valueReference="5" causality="parameter" variability="fixed" description="Atmospheric pressure"><Real unit="Pa" start="1e5" min="0"/></ScalarVariable>
+    <!-- 7 --><ScalarVariable name="p_0" valueReference="6" causality="parameter" variability="fixed" description="Gauge pressure in the air bag at design height (used unless levelling); must exceed -p_a"><Real unit="Pa" start="2.865e6"/></ScalarVariable>
+    <!-- 8 --><ScalarVariable name="V_0" valueReference="7" causality="parameter" variability="fixed" description="Effective volume of the air bag at design height"><Real unit="m3" start="0.0333" min="0"/></ScalarVariable>
+    <!-- 9 --><ScalarVariable name="A_0" valueReference="8" causality="parameter" variability="fixed" description="Effective area of the air bag at design height"><Real unit="m2" start="0.0906" min="0"/></ScalarVariable>
+    <!-- 10 --><ScalarVariable name="n" valueReference="9" causality="parameter" variability="fixed" description="Polytropic exponent: 1 isothermal, 1.4 adiabatic"><Real unit="1" start="1.4" min="1" max="1.4"/></ScalarVariable>
+    <!-- 11 --><ScalarVariable name="alpha" valueReference="10" causality="parameter" variability="fixed" description="Volume change per unit suspension extension, dV_e/dz (eq. 9 with the physical sign); the default equals A_0"><Real unit="m2" start="0.0906" min="0"/></ScalarVariable>
+    <!-- 12 --><ScalarVariable name="beta" valueReference="11" causality="parameter" variability="fixed" description="Effective-area change per unit suspension compression, dA_e/d(compression) (eq. 8 term p_g dA_e/dz)"><Real unit="m" start="0"/></ScalarVariable>
+    <!-- 13 --><ScalarVariable name="g" valueReference="12" causality="parameter" variability="fixed" description="Gravitational acceleration"><Real unit="m/s2" start="9.81" min="0"/></ScalarVariable>
+    <!-- 14 --><ScalarVariable name="airSpring" valueReference="13" causality="parameter" variability="fixed" description="Air-spring force law: Nonlinear (eqs. 4, 9) or Linear (eq. 8 stiffness)"><Enumeration declaredType="AirSpringModel" start="1"/></ScalarVariable>
+    <!-- 15 --><ScalarVariable name="levelling" valueReference="14" causality="parameter" variability="fixed" description="If true, the bag pressure is set so that the static air-spring force carries the sprung weight: p_static = m_s g / A_0"><Boolean start="false"/></ScalarVariable>
+    <!-- 16 --><ScalarVariable name="tyreLiftOff" valueReference="15" causality="parameter" variability="fixed" description="If true, the total tyre force never becomes tensile and the wheel may leave the road"><Boolean start="true"/></ScalarVariable>
+    <!-- 17 --><ScalarVariable name="roadSource" valueReference="16" causality="parameter" variability="fixed" description="Road elevation from the internal ISO 8608 generator or from the inputs q_in, dq_in"><Enumeration declaredType="RoadSource" start="1"/></ScalarVariable>
+    <!-- 18 --><ScalarVariable name="v" valueReference="17" causality="parameter" variability="fixed" description="Vehicle forward speed (internal road: x = v t)"><Real unit="m/s" start="20" min="0"/></ScalarVariable>
+    <!-- 19 --><ScalarVariable name="maxSolverStep" valueReference="18" causality="parameter" variability="fixed" description="Largest internal RK4 substep inside fmi2DoStep; at most 1 ms (see the sample-rate limit in the README)"><Real unit="s" start="0.001" min="0" max="0.001"/></ScalarVariable>
+    <!-- 20 --><ScalarVariable name="roadClass" valueReference="19" causality="parameter" variability="fixed" description="ISO 8608 road class A to H (internal road)"><Enumeration declaredType="RoadClass" start="2"/></ScalarVariable>
+    <!-- 21 --><ScalarVariable name="roadSeed" valueReference="20" causality="parameter" variability="fixed" description="Seed of the random phases and frequency jitter of the internal road"><Integer start="1"/></ScalarVariable>
+    <!-- 22 --><ScalarVariable name="n_min" valueReference="21" causality="parameter" variability="fixed" description="Lowest spatial frequency of the internal road"><Real unit="1/m" start="0.011" min="0"/></ScalarVariable>
+    <!-- 23 --><ScalarVariable name="n_max" valueReference="22" causality="parameter" variability="fixed" description="Highest spatial frequency of the internal road"><Real unit="1/m" start="2.83" min="0" max="100"/></ScalarVariable>
+    <!-- 24 --><ScalarVariable name="roadHarmonics" valueReference="23" causality="parameter" variability="fixed" description="Number of harmonics N of the superposition (eq. 10), one per equal band of n_min..n_max"><Integer start="2000" min="1" max="1000000"/></ScalarVariable>
+    <!-- 25 --><ScalarVariable name="roadLength" valueReference="24" causality="parameter" variability="fixed" description="Length of the generated road before it repeats; 0 = v times the experiment duration (10 km if no stop time is given)"><Real unit="m" start="0" min="0" max="1e6"/></ScalarVariable>
+    <!-- 26 --><ScalarVariable name="evaluationStart" valueReference="25" causality="parameter" variability="fixed" description="Start of the evaluation window of a_wb, DLC and the other statistics, counted from the start time (the default excludes the start-up transient of the 0.4 Hz high-pass)"><Real unit="s" start="10" min="0"/></ScalarVariable>
+    <!-- 27 --><ScalarVariable name="p_static" valueReference="26" causality="calculatedParameter" variability="fixed" initial="calculated" description="Gauge bag pressure at design height in use (p_0, or m_s g / A_0 with levelling)"><Real unit="Pa"/></ScalarVariable>
+    <!-- 28 --><ScalarVariable name="k_air0" valueReference="27" causality="calculatedParameter" variability="fixed" initial="calculated" description="Air-spring stiffness at design height, eq. 8"><Real unit="N/m"/></ScalarVariable>
+    <!-- 29 --><ScalarVariable name="f_body" valueReference="28" causality="calculatedParameter" variability="fixed" initial="calculated" description="Undamped natural frequency of the body mode (k_air0, k_t)"><Real unit="Hz"/></ScalarVariable>
+    <!-- 30 --><ScalarVariable name="f_wheel" valueReference="29" causality="calculatedParameter" variability="fixed" initial="calculated" description="Undamped natural frequency of the wheel-hop mode (k_air0, k_t)"><Real unit="Hz"/></ScalarVariable>
+    <!-- 31 --><ScalarVariable name="F_s" valueReference="30" causality="calculatedParameter" variability="fixed" initial="calculated" description="Static tyre load (m_s + m_u) g, the denominator of DLC (eq. 12)"><Real unit="N"/></ScalarVariable>
+    <!-- 32 --><ScalarVariable name="roadRmsTheory" valueReference="31" causality="calculatedParameter" variability="fixed" initial="calculated" description="r.m.s. road elevation of the ISO 8608 class over n_min..n_max: sqrt(Gd(n0) n0^2 (1/n_min - 1/n_max))"><Real unit="m"/></ScalarVariable>
+    <!-- 33 --><ScalarVariable name="roadMemoryBytes" valueReference="32" causality="calculatedParameter" variability="fixed" initial="calculated" description="Memory held by the internal road grid of this instance"><Integer/></ScalarVariable>
+    <!-- 34 --><ScalarVariable name="q_in" valueReference="33" causality="input" variability="continuous" description="Road elevation under the tyre (roadSource = External), held over a communication step"><Real unit="m" start="0"/></ScalarVariable>
+    <!-- 35 --><ScalarVariable name="dq_in" valueReference="34" causality="input" variability="continuous" description="Rate of the road elevation under the tyre (roadSource = External), held over a communication step"><Real unit="m/s" start="0"/></ScalarVariable>
+    <!-- 36 --><ScalarVariable name="z_s" valueReference="35" causality="output" variability="continuous" description="Body (sprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
+    <!-- 37 --><ScalarVariable name="z_u" valueReference="36" causality="output" variability="continuous" description="Axle (unsprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
+    <!-- 38 --><ScalarVariable name="vz_s" valueReference="37" causality="output" variability="continuous" description="Body vertical velocity"><Real unit="m/s"/></ScalarVariable>
+    <!-- 39 --><ScalarVariable name="vz_u" valueReference="38" causality="output" variability="continuous" description="Axle vertical velocity"><Real unit="m/s"/></ScalarVariable>
+    <!-- 40 --><ScalarVariable name="a_s" valueReference="39" causality="output" variability="continuous" description="Body vertical acceleration (eq. 2)"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 41 --><ScalarVariable name="a_u" valueReference="40" causality="output" variability="continuous" description="Axle vertical acceleration (eq. 1)"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 42 --><ScalarVariable name="z_susp" valueReference="41" causality="output" variability="continuous" description="Suspension stroke z_s - z_u, extension positive"><Real unit="m"/></ScalarVariable>
+    <!-- 43 --><ScalarVariable name="V_e" valueReference="42" causality="output" variability="continuous" description="Effective air-bag volume V_0 + alpha z_susp"><Real unit="m3"/></ScalarVariable>
+    <!-- 44 --><ScalarVariable name="p_e" valueReference="43" causality="output" variability="continuous" description="Absolute air-bag pressure"><Real unit="Pa"/></ScalarVariable>
+    <!-- 45 --><ScalarVariable name="k_air" valueReference="44" causality="output" variability="continuous" description="Current air-spring stiffness, eq. 7"><Real unit="N/m"/></ScalarVariable>
+    <!-- 46 --><ScalarVariable name="F_air" valueReference="45" causality="output" variability="continuous" description="Total air-spring force (p_e - p_a) A_e pushing body and axle apart"><Real unit="N"/></ScalarVariable>
+    <!-- 47 --><ScalarVariable name="F_t" valueReference="46" causality="output" variability="continuous" description="Dynamic tyre force: total tyre force minus the static load F_s (compression positive)"><Real unit="N"/></ScalarVariable>
+    <!-- 48 --><ScalarVariable name="contact" valueReference="47" causality="output" variability="discrete" description="True while the tyre touches the road"><Boolean/></ScalarVariable>
+    <!-- 49 --><ScalarVariable name="q" valueReference="48" causality="output" variability="continuous" description="Road elevation under the tyre"><Real unit="m"/></ScalarVariable>
+    <!-- 50 --><ScalarVariable name="dq" valueReference="49" causality="output" variability="continuous" description="Rate of the road elevation under the tyre, v dq/dx"><Real unit="m/s"/></ScalarVariable>
+    <!-- 51 --><ScalarVariable name="x" valueReference="50" causality="output" variability="continuous" description="Distance travelled, v (t - startTime)"><Real unit="m"/></ScalarVariable>
+    <!-- 52 --><ScalarVariable name="a_w" valueReference="51" causality="output" variability="continuous" description="Body acceleration weighted by ISO 2631-1 Wk (Annex A filter)"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 53 --><ScalarVariable name="a_wb" valueReference="52" causality="output" variability="continuous" description="r.m.s. of a_w over the evaluation window, eq. 11"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 54 --><ScalarVariable name="DLC" valueReference="53" causality="output" variability="continuous" description="Dynamic load coefficient F_t_rms / F_s, eq. 12"><Real unit="1"/></ScalarVariable>
+    <!-- 55 --><ScalarVariable name="F_t_rms" valueReference="54" causality="output" variability="continuous" description="r.m.s. of the dynamic tyre force over the evaluation window"><Real unit="N"/></ScalarVariable>
+    <!-- 56 --><ScalarVariable name="comfortLevel" valueReference="55" causality="output" variability="discrete" description="ISO 2631-1 Annex C comfort reaction for the current a_wb"><Enumeration declaredType="ComfortLevel"/></ScalarVariable>
+    <!-- 57 --><ScalarVariable name="VDV" valueReference="56" causality="output" variability="continuous" description="Vibration dose value (integral of a_w^4 dt)^(1/4) over the window, ISO 2631-1 6.3.2"><Real unit="m/s1.75"/></ScalarVariable>
+    <!-- 58 --><ScalarVariable name="MTVV" valueReference="57" causality="output" variability="continuous" description="Maximum transient vibration value: largest 1 s running r.m.s. of a_w in the window, ISO 2631-1 6.3.1"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 59 --><ScalarVariable name="crestFactor" valueReference="58" causality="output" variability="continuous" description="Peak |a_w| over a_wb in the window, ISO 2631-1 6.2.1"><Real unit="1"/></ScalarVariable>
+    <!-- 60 --><ScalarVariable name="z_susp_rms" valueReference="59" causality="output" variability="continuous" description="r.m.s. suspension stroke (working space) over the window"><Real unit="m"/></ScalarVariable>
+    <!-- 61 --><ScalarVariable name="liftOffFraction" valueReference="60" causality="output" variability="continuous" description="Share of the window during which the tyre was off the road"><Real unit="1"/></ScalarVariable>
+    <!-- 62 --><ScalarVariable name="evaluationTime" valueReference="61" causality="output" variability="continuous" description="Length of the evaluation window so far"><Real unit="s"/></ScalarVariable>
+  </ModelVariables>
+
+  <ModelStructure>
+    <!-- dependencies list the inputs an output depends on directly within a communication point
+         (roadSource = External); "" means only through the internal states. -->
+    <Outputs>
+      <Unknown index="36" dependencies=""/>
+      <Unknown index="37" dependencies=""/>
+      <Unknown index="38" dependencies=""/>
+      <Unknown index="39" dependencies=""/>
+      <Unknown index="40" dependencies=""/>
+      <Unknown index="41" dependencies="34 35"/>
+      <Unknown index="42" dependencies=""/>
+      <Unknown index="43" dependencies=""/>
+      <Unknown index="44" dependencies=""/>
+      <Unknown index="45" dependencies=""/>
+      <Unknown index="46" dependencies=""/>
+      <Unknown index="47" dependencies="34 35"/>
+      <Unknown index="48" dependencies="34 35"/>
+      <Unknown index="49" dependencies="34"/>
+      <Unknown index="50" dependencies="35"/>
+      <Unknown index="51" dependencies=""/>
+      <Unknown index="52" dependencies=""/>
+      <Unknown index="53" dependencies=""/>
+      <Unknown index="54" dependencies=""/>
+      <Unknown index="55" dependencies=""/>
+      <Unknown index="56" dependencies=""/>
+      <Unknown index="57" dependencies=""/>
+      <Unknown index="58" dependencies=""/>
+      <Unknown index="59" dependencies=""/>
+      <Unknown index="60" dependencies=""/>
+      <Unknown index="61" dependencies=""/>
+      <Unknown index="62" dependencies=""/>
+    </Outputs>
+    <!-- Every output and calculated parameter is computed at initialization; with no
+         dependencies attribute each depends on all knowns (parameters and inputs). -->
+    <InitialUnknowns>
+      <Unknown index="27"/>
+      <Unknown index="28"/>
+      <Unknown index="29"/>
+      <Unknown index="30"/>
+      <Unknown index="31"/>
+      <Unknown index="32"/>
+      <Unknown index="33"/>
+      <Unknown index="36"/>
+      <Unknown index="37"/>
+      <Unknown index="38"/>
+      <Unknown index="39"/>
+      <Unknown index="40"/>
+      <Unknown index="41"/>
+      <Unknown index="42"/>
+      <Unknown index="43"/>
+      <Unknown index="44"/>
+      <Unknown index="45"/>
+      <Unknown index="46"/>
+      <Unknown index="47"/>
+      <Unknown index="48"/>
+      <Unknown index="49"/>
+      <Unknown index="50"/>
+      <Unknown index="51"/>
+      <Unknown index="52"/>
+      <Unknown index="53"/>
+      <Unknown index="54"/>
+      <Unknown index="55"/>
+      <Unknown index="56"/>
+      <Unknown index="57"/>
+      <Unknown index="58"/>
+      <Unknown index="59"/>
+      <Unknown index="60"/>
+      <Unknown index="61"/>
+      <Unknown index="62"/>
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>

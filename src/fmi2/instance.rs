@@ -1,0 +1,533 @@
+//! One FMU instance: the FMI state machine, argument checks and the logger, around a `Model`.
+
+use fmi::fmi2::binding::{
+    fmi2Boolean, fmi2CallbackFunctions, fmi2Component, fmi2FMUstate, fmi2Status,
+    fmi2Status_fmi2Discard as DISCARD, fmi2Status_fmi2Error as ERROR, fmi2Status_fmi2OK as OK,
+    fmi2Status_fmi2Warning as WARNING,
+};
+
+use super::logging::{self, Category};
+use crate::model::{Model, ModelError};
+use crate::model_description::{
+    BaseType, Causality, VARIABLES, Variability, VariableInfo, Variables, variable_index,
+};
+
+/// Tells a live instance from a freed or foreign pointer.
+const MAGIC: u64 = 0x5143_4153_4650_4d55; // "QCASFPMU"
+const SNAPSHOT_MAGIC: u64 = 0x5143_4153_534e_4150; // "QCASSNAP"
+
+/// FMI 2.0 Co-Simulation states (section 4.2.4). stepInProgress and stepCanceled never occur:
+/// steps run synchronously.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum State {
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+    Fatal,
+}
+
+impl State {
+    pub const ANY_BUT_FATAL: &'static [State] = &[
+        State::Instantiated,
+        State::InitializationMode,
+        State::StepComplete,
+        State::StepFailed,
+        State::Terminated,
+        State::Error,
+    ];
+    pub const GET_VALUES: &'static [State] = &[
+        State::InitializationMode,
+        State::StepComplete,
+        State::StepFailed,
+        State::Terminated,
+        State::Error,
+    ];
+    pub const SET_VALUES: &'static [State] = &[
+        State::Instantiated,
+        State::InitializationMode,
+        State::StepComplete,
+    ];
+    pub const GET_SET_STATE: &'static [State] = Self::ANY_BUT_FATAL;
+
+    pub fn name(self) -> &'static str {
+        match self {
+            State::Instantiated => "Instantiated",
+            State::InitializationMode => "InitializationMode",
+            State::StepComplete => "StepComplete",
+            State::StepFailed => "StepFailed",
+            State::Terminated => "Terminated",
+            State::Error => "Error",
+            State::Fatal => "Fatal",
+        }
+    }
+}
+
+/// A snapshot behind an `fmi2FMUstate`.
+struct Snapshot {
+    magic: u64,
+    model: Model,
+    state: State,
+    terminate_requested: bool,
+}
+
+pub struct Instance {
+    magic: u64,
+    pub name: String,
+    pub resource_location: String,
+    callbacks: fmi2CallbackFunctions,
+    pub visible: bool,
+    enabled: [bool; Category::ALL.len()],
+    pub state: State,
+    pub model: Model,
+    terminate_requested: bool,
+}
+
+impl Instance {
+    pub fn new(
+        name: String,
+        resource_location: String,
+        callbacks: fmi2CallbackFunctions,
+        visible: bool,
+        logging_on: bool,
+    ) -> Self {
+        Instance {
+            magic: MAGIC,
+            name,
+            resource_location,
+            callbacks,
+            visible,
+            enabled: [logging_on; Category::ALL.len()],
+            state: State::Instantiated,
+            model: Model::new(),
+            terminate_requested: false,
+        }
+    }
+
+    /// # Safety
+    /// `c` must be null or a pointer from `fmi2Instantiate`; a freed or foreign pointer is
+    /// detected only as far as its memory still reads as a wrong magic number.
+    pub unsafe fn from_component<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
+        if c.is_null() || !(c as usize).is_multiple_of(std::mem::align_of::<Instance>()) {
+            return None;
+        }
+        // SAFETY: non-null and aligned; the importer passes what fmi2Instantiate returned.
+        let instance = unsafe { &mut *c.cast::<Instance>() };
+        (instance.magic == MAGIC).then_some(instance)
+    }
+
+    /// # Safety
+    /// As `from_component`; `c` must not be used afterwards.
+    pub unsafe fn free(c: fmi2Component) {
+        // SAFETY: as documented.
+        if let Some(instance) = unsafe { Self::from_component(c) } {
+            instance.magic = 0;
+            // SAFETY: the pointer came from Box::into_raw in fmi2Instantiate.
+            drop(unsafe { Box::from_raw(c.cast::<Instance>()) });
+        }
+    }
+
+    fn is_enabled(&self, category: Category) -> bool {
+        self.enabled.get(category.index()).copied().unwrap_or(false)
+    }
+
+    pub fn log(&self, status: fmi2Status, category: Category, message: &str) {
+        if self.is_enabled(category)
+            || self.is_enabled(Category::All)
+            || logging::always_reported(status)
+        {
+            logging::call_logger(
+                &self.callbacks,
+                &self.name,
+                status,
+                category.name(),
+                message,
+            );
+        }
+    }
+
+    pub fn log_call(&self, function: &str) {
+        if self.is_enabled(Category::Calls) {
+            self.log(
+                OK,
+                Category::Calls,
+                &format!("{function} (state {})", self.state.name()),
+            );
+        }
+    }
+
+    /// Logs an error and returns fmi2Error; the instance stays in its state (the call had no
+    /// effect), so the importer may correct the call.
+    pub fn error(&self, message: &str) -> fmi2Status {
+        self.log(ERROR, Category::StatusError, message);
+        ERROR
+    }
+
+    pub fn unsupported(&self, function: &str, capability: &str) -> fmi2Status {
+        self.error(&format!(
+            "{function} is not supported by this FMU ({capability} is not declared in its modelDescription.xml)"
+        ))
+    }
+
+    /// True if the current state allows `function`; otherwise logs which state it is in and
+    /// which states allow it.
+    pub fn allow(&self, function: &str, states: &[State]) -> bool {
+        if states.contains(&self.state) {
+            return true;
+        }
+        let allowed: Vec<&str> = states.iter().map(|s| s.name()).collect();
+        self.error(&format!(
+            "{function} must not be called in state {}; it is allowed in: {}",
+            self.state.name(),
+            allowed.join(", ")
+        ));
+        false
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[Category]) {
+        if categories.is_empty() {
+            self.enabled = [on; Category::ALL.len()];
+        } else {
+            for &c in categories {
+                if c == Category::All {
+                    self.enabled = [on; Category::ALL.len()];
+                } else {
+                    if let Some(slot) = self.enabled.get_mut(c.index()) {
+                        *slot = on;
+                    }
+                }
+            }
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.model = Model::new();
+        self.state = State::Instantiated;
+        self.terminate_requested = false;
+    }
+
+    pub fn wants_to_terminate(&self) -> bool {
+        self.terminate_requested
+    }
+
+    /// Initializes the model if a parameter changed since the last time; logs the notes.
+    pub fn ensure_initialized(&mut self, function: &str) -> bool {
+        if self.model.is_initialized() {
+            return true;
+        }
+        match self.model.initialize() {
+            Ok(notes) => {
+                for note in notes {
+                    let status = if note.contains("repeats") {
+                        WARNING
+                    } else {
+                        OK
+                    };
+                    let category = if status == WARNING {
+                        Category::StatusWarning
+                    } else {
+                        Category::Solver
+                    };
+                    self.log(status, category, &note);
+                }
+                true
+            }
+            Err(e) => {
+                self.error(&format!("{function}: {e}"));
+                false
+            }
+        }
+    }
+
+    fn lookup(
+        &self,
+        function: &str,
+        base: BaseType,
+        vr: u32,
+    ) -> Result<&'static VariableInfo, fmi2Status> {
+        match variable_index(base, vr).and_then(|i| VARIABLES.get(i)) {
+            Some(info) => Ok(info),
+            None => Err(self.error(&format!(
+                "{function}: {vr} is not the value reference of any {} variable of this FMU (see modelDescription.xml)",
+                base.name()
+            ))),
+        }
+    }
+
+    pub fn get_values<T>(
+        &mut self,
+        function: &str,
+        base: BaseType,
+        vrs: Option<&[u32]>,
+        values: Option<&mut [T]>,
+        read: impl Fn(&Variables, u32) -> Option<T>,
+    ) -> fmi2Status {
+        if !self.allow(function, State::GET_VALUES) {
+            return ERROR;
+        }
+        let (Some(vrs), Some(values)) = (vrs, values) else {
+            return self.error(&format!(
+                "{function}: vr or value is a null pointer while nvr > 0"
+            ));
+        };
+        let mut infos = Vec::with_capacity(vrs.len());
+        for &vr in vrs {
+            match self.lookup(function, base, vr) {
+                Ok(info) => infos.push(info),
+                Err(status) => return status,
+            }
+        }
+        let computed = infos.iter().any(|i| {
+            matches!(
+                i.causality,
+                Causality::Output | Causality::CalculatedParameter
+            )
+        });
+        if computed && self.state == State::InitializationMode && !self.ensure_initialized(function)
+        {
+            return ERROR;
+        }
+        for (info, slot) in infos.iter().zip(values.iter_mut()) {
+            match read(&self.model.variables, info.value_reference) {
+                Some(v) => *slot = v,
+                None => {
+                    return self.error(&format!(
+                        "{function}: {} cannot be read as {}",
+                        info.name,
+                        base.name()
+                    ));
+                }
+            }
+        }
+        OK
+    }
+
+    pub fn set_values<T: Copy>(
+        &mut self,
+        function: &str,
+        base: BaseType,
+        vrs: Option<&[u32]>,
+        values: Option<&[T]>,
+        write: impl Fn(&mut Variables, &VariableInfo, T) -> Result<(), String>,
+    ) -> fmi2Status {
+        if !self.allow(function, State::SET_VALUES) {
+            return ERROR;
+        }
+        let (Some(vrs), Some(values)) = (vrs, values) else {
+            return self.error(&format!(
+                "{function}: vr or value is a null pointer while nvr > 0"
+            ));
+        };
+        // All or nothing: write into a copy and commit only if every value was accepted.
+        let mut updated = self.model.variables.clone();
+        let mut parameters_changed = false;
+        for (&vr, &value) in vrs.iter().zip(values.iter()) {
+            let info = match self.lookup(function, base, vr) {
+                Ok(info) => info,
+                Err(status) => return status,
+            };
+            let before_init = matches!(self.state, State::Instantiated | State::InitializationMode);
+            match (info.causality, info.variability) {
+                (Causality::Input, _) => {}
+                (Causality::Parameter, Variability::Tunable) => parameters_changed = true,
+                (Causality::Parameter, _) if before_init => parameters_changed = true,
+                (Causality::Parameter, _) => {
+                    return self.error(&format!(
+                        "{function}: {} is a fixed parameter; it can be set only before fmi2ExitInitializationMode \
+                         (state is {}); use fmi2Reset to change it",
+                        info.name,
+                        self.state.name()
+                    ));
+                }
+                (causality, _) => {
+                    return self.error(&format!(
+                        "{function}: {} is a{} and cannot be set; only parameters and inputs can",
+                        info.name,
+                        match causality {
+                            Causality::Output => "n output",
+                            Causality::CalculatedParameter => " calculated parameter",
+                            _ => " local or independent variable",
+                        }
+                    ));
+                }
+            }
+            if let Err(message) = write(&mut updated, info, value) {
+                return self.error(&format!("{function}: {message}"));
+            }
+        }
+        self.model.variables = updated;
+        match self.state {
+            State::Instantiated | State::InitializationMode => self.model.invalidate(),
+            _ => {
+                if parameters_changed {
+                    self.model.invalidate();
+                    if !self.ensure_initialized(function) {
+                        return ERROR;
+                    }
+                } else if let Err(e) = self.model.refresh_outputs() {
+                    return self.error(&format!("{function}: {e}"));
+                }
+            }
+        }
+        OK
+    }
+
+    pub fn do_step(&mut self, current: f64, h: f64) -> fmi2Status {
+        if !self.allow("fmi2DoStep", &[State::StepComplete]) {
+            return ERROR;
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return self.error(&format!(
+                "fmi2DoStep: communicationStepSize = {h} is invalid: it must be finite and > 0"
+            ));
+        }
+        let t = self.model.time();
+        let tolerance = 1e-9 * t.abs().max(1.0) + 1e-6 * h;
+        if !(current.is_finite() && (current - t).abs() <= tolerance) {
+            return self.error(&format!(
+                "fmi2DoStep: currentCommunicationPoint = {current} does not match the FMU's time {t} \
+                 (tolerance {tolerance:e} s); steps must follow each other"
+            ));
+        }
+        match self.model.do_step_to(current + h) {
+            Ok(()) => OK,
+            Err(ModelError::Discard {
+                message,
+                last_successful_time,
+            }) => {
+                self.state = State::StepFailed;
+                self.terminate_requested = true;
+                self.log(
+                    DISCARD,
+                    Category::StatusDiscard,
+                    &format!(
+                        "fmi2DoStep: {message}; the step was cut at t = {last_successful_time} s \
+                         (fmi2GetRealStatus(fmi2LastSuccessfulTime)) and the FMU cannot continue"
+                    ),
+                );
+                DISCARD
+            }
+            Err(e) => self.error(&format!("fmi2DoStep: {e}")),
+        }
+    }
+
+    /// # Safety
+    /// `*slot` must be null or a snapshot handed out by `get_fmu_state`.
+    pub unsafe fn get_fmu_state(&mut self, slot: &mut fmi2FMUstate) -> fmi2Status {
+        let snapshot = Snapshot {
+            magic: SNAPSHOT_MAGIC,
+            model: self.model.clone(),
+            state: self.state,
+            terminate_requested: self.terminate_requested,
+        };
+        if !slot.is_null() {
+            // SAFETY: as documented: reuse the importer's earlier snapshot.
+            if let Some(existing) = unsafe { snapshot_mut(*slot) } {
+                *existing = snapshot;
+                return OK;
+            }
+            return self
+                .error("fmi2GetFMUstate: *FMUstate is neither null nor a state of this FMU");
+        }
+        *slot = Box::into_raw(Box::new(snapshot)).cast();
+        OK
+    }
+
+    /// # Safety
+    /// `state` must be null or a snapshot handed out by `get_fmu_state`.
+    pub unsafe fn set_fmu_state(&mut self, state: fmi2FMUstate) -> fmi2Status {
+        // SAFETY: as documented.
+        match unsafe { snapshot_mut(state) } {
+            Some(snapshot) => {
+                self.model = snapshot.model.clone();
+                self.state = snapshot.state;
+                self.terminate_requested = snapshot.terminate_requested;
+                OK
+            }
+            None => self.error("fmi2SetFMUstate: FMUstate is null or not a state of this FMU"),
+        }
+    }
+}
+
+/// # Safety
+/// `state` must be null or a pointer from `get_fmu_state`.
+unsafe fn snapshot_mut<'a>(state: fmi2FMUstate) -> Option<&'a mut Snapshot> {
+    if state.is_null() || !(state as usize).is_multiple_of(std::mem::align_of::<Snapshot>()) {
+        return None;
+    }
+    // SAFETY: as documented.
+    let snapshot = unsafe { &mut *state.cast::<Snapshot>() };
+    (snapshot.magic == SNAPSHOT_MAGIC).then_some(snapshot)
+}
+
+/// # Safety
+/// `*slot` must be null or a snapshot from `get_fmu_state`; it is nulled.
+pub unsafe fn free_fmu_state(slot: &mut fmi2FMUstate) {
+    // SAFETY: as documented.
+    if let Some(snapshot) = unsafe { snapshot_mut(*slot) } {
+        snapshot.magic = 0;
+        // SAFETY: came from Box::into_raw in get_fmu_state.
+        drop(unsafe { Box::from_raw((*slot).cast::<Snapshot>()) });
+    }
+    *slot = std::ptr::null_mut();
+}
+
+fn check_range(info: &VariableInfo, value: f64) -> Result<(), String> {
+    let below = info.min.is_some_and(|min| value < min);
+    let above = info.max.is_some_and(|max| value > max);
+    if below || above {
+        let fmt = |b: Option<f64>, default: &str| b.map_or(default.to_string(), |v| v.to_string());
+        return Err(format!(
+            "{} = {value} {} is out of range: allowed [{}, {}]",
+            info.name,
+            info.unit,
+            fmt(info.min, "-inf"),
+            fmt(info.max, "+inf")
+        ));
+    }
+    Ok(())
+}
+
+pub fn write_real(vars: &mut Variables, info: &VariableInfo, value: f64) -> Result<(), String> {
+    if !value.is_finite() {
+        return Err(format!(
+            "{} = {value} is not allowed: values must be finite",
+            info.name
+        ));
+    }
+    check_range(info, value)?;
+    if vars.set_real(info.value_reference, value) {
+        Ok(())
+    } else {
+        Err(format!("{} cannot be set", info.name))
+    }
+}
+
+pub fn write_integer(vars: &mut Variables, info: &VariableInfo, value: i32) -> Result<(), String> {
+    if info.enumeration_items.is_none() {
+        check_range(info, f64::from(value))?;
+    }
+    match vars.set_integer(info.value_reference, value) {
+        Ok(true) => Ok(()),
+        Ok(false) => Err(format!("{} cannot be set", info.name)),
+        Err(()) => Err(format!(
+            "{} = {value} is not an item of its enumeration; allowed: {}",
+            info.name,
+            info.enumeration_items.unwrap_or("")
+        )),
+    }
+}
+
+pub fn write_boolean(
+    vars: &mut Variables,
+    info: &VariableInfo,
+    value: fmi2Boolean,
+) -> Result<(), String> {
+    if vars.set_boolean(info.value_reference, value != 0) {
+        Ok(())
+    } else {
+        Err(format!("{} cannot be set", info.name))
+    }
+}

@@ -1,0 +1,15 @@
+//! FMI 2.0 Co-Simulation FMU of a quarter car with an air suspension.
+//!
+//! Layers, as in the Modelica Reference FMUs: pure physics ([`physics`]), the road
+//! ([`road`]), the ISO 2631-1 / DLC evaluation ([`comfort`]), the model that ties them to the
+//! variable table and integrates them ([`model`]), and the FMI ABI ([`fmi2`]), which holds the
+//! state machine and does no physics. Only [`fmi2`] contains `unsafe`.
+
+#![deny(unsafe_op_in_unsafe_fn)]
+
+pub mod comfort;
+pub mod fmi2;
+pub mod model;
+pub mod model_description;
+pub mod physics;
+pub mod road;

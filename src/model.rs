@@ -1,0 +1,691 @@
+//! The model: ties the physics, road and evaluation to the variable table and integrates them.
+//!
+//! This is the "model file" of the Reference-FMU split: it knows the variables (through the
+//! structs generated from the model description) but nothing of the FMI C ABI, its state
+//! machine or logging; the ABI layer in [`crate::fmi2`] calls `initialize`, `do_step` and
+//! reads and writes `variables`.
+//!
+//! Integration: classical fourth-order Runge-Kutta with fixed substeps no longer than
+//! `maxSolverStep`, over one state vector holding the mechanics (4), the Wk filter (8) and the
+//! integrals behind the running statistics (5). Substeps are cut at the start of the evaluation
+//! window and at the 10 ms bins of the MTVV window, so that no substep straddles either.
+
+#![forbid(unsafe_code)]
+
+use std::sync::Arc;
+
+use nalgebra::SVector;
+
+use crate::comfort::{self, MTVV_BIN, RunningRms, WK_STATES, WkFilter};
+use crate::model_description::{AirSpringModel, Inputs, RoadSource, Variables};
+use crate::physics::{
+    Accelerations, AirSpring, AirSpringError, AirSpringKind, MechanicalState, QuarterCar,
+    RoadPoint, Tyre,
+};
+use crate::road::{self, RoadProfile, RoadSpec};
+
+const Z_S: usize = 0;
+const VZ_S: usize = 1;
+const Z_U: usize = 2;
+const VZ_U: usize = 3;
+const WK: usize = 4;
+const INT_AW2: usize = WK + WK_STATES;
+const INT_FT2: usize = INT_AW2 + 1;
+const INT_Z2: usize = INT_AW2 + 2;
+const INT_AW4: usize = INT_AW2 + 3;
+const INT_OFF: usize = INT_AW2 + 4;
+/// Length of the solver's state vector.
+pub const STATES: usize = INT_OFF + 1;
+
+type State = SVector<f64, STATES>;
+
+/// Largest allowed `maxSolverStep` times the highest excitation frequency `v n_max`: the RK4
+/// Wk filter keeps Table 3 within 1 % for f h <= 0.1 (see `comfort` tests), so the road's
+/// content must stay inside that range.
+pub const MAX_EXCITATION_STEP_PRODUCT: f64 = 0.1;
+/// Road length when no stop time is known and `roadLength` = 0, m.
+pub const DEFAULT_ROAD_LENGTH: f64 = 10_000.0;
+
+/// Why the model cannot go on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ModelError {
+    /// A parameter (or combination) is outside what the model allows; the message says which
+    /// and what is allowed.
+    InvalidParameters(String),
+    /// The state left the model's domain during a step (e.g. air-spring collapse): the step is
+    /// cut at `last_successful_time`, where the state is still valid.
+    Discard {
+        message: String,
+        last_successful_time: f64,
+    },
+    /// Called before `initialize`.
+    NotInitialized,
+}
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ModelError::InvalidParameters(m) => write!(f, "{m}"),
+            ModelError::Discard {
+                message,
+                last_successful_time,
+            } => {
+                write!(f, "{message} (at t = {last_successful_time} s)")
+            }
+            ModelError::NotInitialized => write!(f, "the model has not been initialized"),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+enum RoadInput {
+    Internal {
+        profile: Arc<RoadProfile>,
+        speed: f64,
+    },
+    External,
+}
+
+/// Everything fixed at initialization.
+#[derive(Clone, Debug)]
+struct Config {
+    car: QuarterCar,
+    wk: WkFilter,
+    road: RoadInput,
+    max_step: f64,
+    start_time: f64,
+    evaluation_start: f64,
+}
+
+/// What one right-hand-side evaluation gives besides the derivatives.
+#[derive(Clone, Copy, Debug)]
+struct Instant {
+    acc: Accelerations,
+    road: RoadPoint,
+    a_w: f64,
+}
+
+impl Config {
+    #[inline]
+    fn road_at(&self, t: f64, inputs: &Inputs) -> RoadPoint {
+        match &self.road {
+            RoadInput::Internal { profile, speed } => {
+                let (q, slope) = profile.sample(speed * (t - self.start_time));
+                RoadPoint {
+                    q,
+                    dq: speed * slope,
+                }
+            }
+            // Inputs are held over the communication step (canInterpolateInputs = false).
+            RoadInput::External => RoadPoint {
+                q: inputs.q_in,
+                dq: inputs.dq_in,
+            },
+        }
+    }
+
+    /// Right-hand side of the whole ODE; the integrals grow only inside the window.
+    #[inline]
+    fn rhs(
+        &self,
+        t: f64,
+        y: &State,
+        in_window: bool,
+        inputs: &Inputs,
+    ) -> Result<(State, Instant), AirSpringError> {
+        let road = self.road_at(t, inputs);
+        let mech = MechanicalState {
+            z_s: y[Z_S],
+            vz_s: y[VZ_S],
+            z_u: y[Z_U],
+            vz_u: y[VZ_U],
+        };
+        let acc = self.car.accelerations(&mech, road)?;
+        let mut filter = [0.0; WK_STATES];
+        filter.copy_from_slice(&y.as_slice()[WK..WK + WK_STATES]);
+        let mut dfilter = [0.0; WK_STATES];
+        let a_w = self.wk.derivative(&filter, acc.a_s, &mut dfilter);
+        let mut dy = State::zeros();
+        dy[Z_S] = y[VZ_S];
+        dy[VZ_S] = acc.a_s;
+        dy[Z_U] = y[VZ_U];
+        dy[VZ_U] = acc.a_u;
+        dy.as_mut_slice()[WK..WK + WK_STATES].copy_from_slice(&dfilter);
+        if in_window {
+            let a_w2 = a_w * a_w;
+            let stroke = y[Z_S] - y[Z_U];
+            dy[INT_AW2] = a_w2;
+            dy[INT_FT2] = acc.tyre.dynamic * acc.tyre.dynamic;
+            dy[INT_Z2] = stroke * stroke;
+            dy[INT_AW4] = a_w2 * a_w2;
+            dy[INT_OFF] = if acc.tyre.contact { 0.0 } else { 1.0 };
+        }
+        Ok((dy, Instant { acc, road, a_w }))
+    }
+}
+
+/// The evolving part: what an FMU state must capture.
+#[derive(Clone, Debug, PartialEq)]
+struct Simulation {
+    time: f64,
+    y: State,
+    window_time: f64,
+    peak_a_w: f64,
+    running: RunningRms,
+}
+
+/// One quarter-car instance.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub variables: Variables,
+    start_time: f64,
+    stop_time: Option<f64>,
+    config: Option<Config>,
+    sim: Simulation,
+}
+
+impl Default for Model {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn require(ok: bool, message: impl FnOnce() -> String) -> Result<(), ModelError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ModelError::InvalidParameters(message()))
+    }
+}
+
+impl Model {
+    pub fn new() -> Self {
+        Model {
+            variables: Variables::default(),
+            start_time: 0.0,
+            stop_time: None,
+            config: None,
+            sim: Simulation {
+                time: 0.0,
+                y: State::zeros(),
+                window_time: 0.0,
+                peak_a_w: 0.0,
+                running: RunningRms::default(),
+            },
+        }
+    }
+
+    /// fmi2SetupExperiment: the start time and, if defined, the stop time (sizes the road).
+    pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) {
+        self.start_time = start_time;
+        self.stop_time = stop_time;
+        self.sim.time = start_time;
+        self.config = None;
+    }
+
+    pub fn time(&self) -> f64 {
+        self.sim.time
+    }
+
+    pub fn is_initialized(&self) -> bool {
+        self.config.is_some()
+    }
+
+    /// Forgets the initialization, e.g. after a parameter changed in initialization mode.
+    pub fn invalidate(&mut self) {
+        self.config = None;
+    }
+
+    /// Checks every parameter and their combinations; the message names the variable, its value
+    /// and what is allowed.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        let p = &self.variables.parameters;
+        let positive = [
+            ("m_s", p.m_s, "kg"),
+            ("m_u", p.m_u, "kg"),
+            ("k_t", p.k_t, "N/m"),
+            ("p_a", p.p_a, "Pa"),
+            ("V_0", p.V_0, "m3"),
+            ("A_0", p.A_0, "m2"),
+            ("g", p.g, "m/s2"),
+            ("maxSolverStep", p.maxSolverStep, "s"),
+            ("n_min", p.n_min, "1/m"),
+        ];
+        for (name, value, unit) in positive {
+            require(value.is_finite() && value > 0.0, || {
+                format!("{name} = {value} {unit} is invalid: it must be finite and > 0")
+            })?;
+        }
+        let non_negative = [
+            ("c", p.c, "N.s/m"),
+            ("c_t", p.c_t, "N.s/m"),
+            ("alpha", p.alpha, "m2"),
+            ("v", p.v, "m/s"),
+            ("roadLength", p.roadLength, "m"),
+            ("evaluationStart", p.evaluationStart, "s"),
+        ];
+        for (name, value, unit) in non_negative {
+            require(value.is_finite() && value >= 0.0, || {
+                format!("{name} = {value} {unit} is invalid: it must be finite and >= 0")
+            })?;
+        }
+        require(p.beta.is_finite(), || {
+            format!("beta = {} m is invalid: it must be finite", p.beta)
+        })?;
+        require((1.0..=1.4).contains(&p.n), || {
+            format!(
+                "n = {} is invalid: the polytropic exponent must lie in [1, 1.4]",
+                p.n
+            )
+        })?;
+        require(p.p_0.is_finite() && p.p_0 > -p.p_a, || {
+            format!(
+                "p_0 = {} Pa (gauge) is invalid: it must be finite and > -p_a = {} Pa",
+                p.p_0, -p.p_a
+            )
+        })?;
+        require(p.maxSolverStep <= 1e-3, || {
+            format!(
+                "maxSolverStep = {} s is invalid: the Wk weighting needs substeps of at most 1 ms",
+                p.maxSolverStep
+            )
+        })?;
+        require(p.n_max.is_finite() && p.n_max > p.n_min, || {
+            format!(
+                "n_max = {} 1/m is invalid: it must be finite and > n_min = {} 1/m",
+                p.n_max, p.n_min
+            )
+        })?;
+        require(p.roadHarmonics >= 1, || {
+            format!(
+                "roadHarmonics = {} is invalid: it must be >= 1",
+                p.roadHarmonics
+            )
+        })?;
+        if p.roadSource == RoadSource::Internal {
+            let product = p.v * p.n_max * p.maxSolverStep;
+            require(product <= MAX_EXCITATION_STEP_PRODUCT, || {
+                format!(
+                    "sample-rate limit: the road excites up to v n_max = {:.1} Hz, but maxSolverStep = {} s \
+                     resolves the Wk weighting only up to {:.1} Hz (f h <= {MAX_EXCITATION_STEP_PRODUCT}); \
+                     lower maxSolverStep, v or n_max",
+                    p.v * p.n_max,
+                    p.maxSolverStep,
+                    MAX_EXCITATION_STEP_PRODUCT / p.maxSolverStep
+                )
+            })?;
+        }
+        if p.levelling {
+            require(p.m_s * p.g / p.A_0 > -p.p_a, || {
+                "levelling pressure must exceed -p_a".into()
+            })?;
+        }
+        Ok(())
+    }
+
+    fn road_length(&self) -> f64 {
+        let p = &self.variables.parameters;
+        if p.roadLength > 0.0 {
+            p.roadLength
+        } else {
+            match self.stop_time {
+                Some(stop) if stop > self.start_time => p.v * (stop - self.start_time),
+                _ => DEFAULT_ROAD_LENGTH,
+            }
+        }
+    }
+
+    /// Builds the configuration from the parameters, computes the calculated parameters, puts
+    /// the car at rest in static equilibrium on the road's initial elevation and computes the
+    /// outputs there. Returns notes worth logging.
+    pub fn initialize(&mut self) -> Result<Vec<String>, ModelError> {
+        self.config = None;
+        self.validate()?;
+        let mut notes = Vec::new();
+        let p = self.variables.parameters.clone();
+        let p_static = if p.levelling {
+            p.m_s * p.g / p.A_0
+        } else {
+            p.p_0
+        };
+        let static_load = (p.m_s + p.m_u) * p.g;
+        let car = QuarterCar {
+            m_s: p.m_s,
+            m_u: p.m_u,
+            c: p.c,
+            air_spring: AirSpring {
+                kind: match p.airSpring {
+                    AirSpringModel::Nonlinear => AirSpringKind::Nonlinear,
+                    AirSpringModel::Linear => AirSpringKind::Linear,
+                },
+                p_static,
+                p_a: p.p_a,
+                v_0: p.V_0,
+                a_0: p.A_0,
+                alpha: p.alpha,
+                beta: p.beta,
+                n: p.n,
+            },
+            tyre: Tyre {
+                k_t: p.k_t,
+                c_t: p.c_t,
+                static_load,
+                lift_off: p.tyreLiftOff,
+            },
+        };
+        let gd_n0 = road::class_gd_n0(p.roadClass as usize - 1);
+        let road = match p.roadSource {
+            RoadSource::Internal => {
+                let spec = RoadSpec {
+                    gd_n0,
+                    n_min: p.n_min,
+                    n_max: p.n_max,
+                    harmonics: p.roadHarmonics as usize,
+                    seed: u64::from(p.roadSeed as u32),
+                    length: self.road_length(),
+                };
+                let profile = RoadProfile::generate(&spec)
+                    .map_err(|e| ModelError::InvalidParameters(e.to_string()))?;
+                notes.push(format!(
+                    "road: class {}, {} harmonics, {} nodes at {:.4} m, length {:.0} m, {} bytes",
+                    p.roadClass.name(),
+                    p.roadHarmonics,
+                    profile.nodes(),
+                    profile.spacing(),
+                    profile.length(),
+                    profile.memory_bytes()
+                ));
+                if profile.truncated {
+                    notes.push(format!(
+                        "road: {:.0} m requested but the grid holds {:.0} m; the road repeats after that",
+                        spec.length,
+                        profile.length()
+                    ));
+                }
+                RoadInput::Internal {
+                    profile: Arc::new(profile),
+                    speed: p.v,
+                }
+            }
+            RoadSource::External => RoadInput::External,
+        };
+        let (f_body, f_wheel) = car.natural_frequencies();
+        let calc = &mut self.variables.calculated;
+        calc.p_static = p_static;
+        calc.k_air0 = car.air_spring.design_height_stiffness();
+        calc.f_body = f_body;
+        calc.f_wheel = f_wheel;
+        calc.F_s = static_load;
+        calc.roadRmsTheory = road::band_variance(gd_n0, p.n_min, p.n_max).sqrt();
+        calc.roadMemoryBytes = match &road {
+            RoadInput::Internal { profile, .. } => {
+                i32::try_from(profile.memory_bytes()).unwrap_or(i32::MAX)
+            }
+            RoadInput::External => 0,
+        };
+        let config = Config {
+            car,
+            wk: WkFilter::iso2631_wk(),
+            road,
+            max_step: p.maxSolverStep,
+            start_time: self.start_time,
+            evaluation_start: self.start_time + p.evaluationStart,
+        };
+        let q0 = config.road_at(self.start_time, &self.variables.inputs).q;
+        let mut y = State::zeros();
+        y[Z_S] = q0;
+        y[Z_U] = q0;
+        self.sim = Simulation {
+            time: self.start_time,
+            y,
+            window_time: 0.0,
+            peak_a_w: 0.0,
+            running: RunningRms::default(),
+        };
+        self.update_outputs(&config)?;
+        self.config = Some(config);
+        Ok(notes)
+    }
+
+    /// Advances by `h` seconds from the current time in RK4 substeps.
+    pub fn do_step(&mut self, h: f64) -> Result<(), ModelError> {
+        self.do_step_to(self.sim.time + h)
+    }
+
+    /// Advances to `t_end` (the importer's communication point, so that its clock and ours do
+    /// not drift apart by rounding).
+    pub fn do_step_to(&mut self, t_end: f64) -> Result<(), ModelError> {
+        let config = self.config.take().ok_or(ModelError::NotInitialized)?;
+        let result = self
+            .integrate(&config, t_end)
+            .and_then(|()| self.update_outputs(&config));
+        if result.is_err() {
+            // Outputs describe the last valid state.
+            let _ = self.update_outputs(&config);
+        }
+        self.config = Some(config);
+        result
+    }
+
+    fn integrate(&mut self, cfg: &Config, t_end: f64) -> Result<(), ModelError> {
+        let eps = 1e-12 * t_end.abs().max(1.0);
+        let inputs = self.variables.inputs.clone();
+        while t_end - self.sim.time > eps {
+            let t = self.sim.time;
+            let in_window = t >= cfg.evaluation_start - eps;
+            // Next boundary no substep may straddle: window start, then the MTVV bins.
+            let boundary = if in_window {
+                cfg.evaluation_start + (self.sim.running.completed_bins() + 1) as f64 * MTVV_BIN
+            } else {
+                cfg.evaluation_start
+            };
+            let mut step = cfg.max_step.min(t_end - t);
+            let mut t_next = if step >= t_end - t - eps {
+                t_end
+            } else {
+                t + step
+            };
+            let hits_boundary = boundary <= t_next + eps;
+            if hits_boundary {
+                t_next = boundary;
+                step = boundary - t;
+            }
+            let y0 = self.sim.y;
+            let discard = |e: AirSpringError| ModelError::Discard {
+                message: e.to_string(),
+                last_successful_time: t,
+            };
+            let (k1, _) = cfg.rhs(t, &y0, in_window, &inputs).map_err(discard)?;
+            let (k2, _) = cfg
+                .rhs(
+                    t + step / 2.0,
+                    &(y0 + k1 * (step / 2.0)),
+                    in_window,
+                    &inputs,
+                )
+                .map_err(discard)?;
+            let (k3, _) = cfg
+                .rhs(
+                    t + step / 2.0,
+                    &(y0 + k2 * (step / 2.0)),
+                    in_window,
+                    &inputs,
+                )
+                .map_err(discard)?;
+            let (k4, _) = cfg
+                .rhs(t_next, &(y0 + k3 * step), in_window, &inputs)
+                .map_err(discard)?;
+            let y1 = y0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (step / 6.0);
+            if !y1.iter().all(|v| v.is_finite()) {
+                return Err(ModelError::Discard {
+                    message: "the state became non-finite (the suspension left its physical range)"
+                        .into(),
+                    last_successful_time: t,
+                });
+            }
+            // The new state must be inside the spring's domain too.
+            let (_, now) =
+                cfg.rhs(t_next, &y1, in_window, &inputs)
+                    .map_err(|e| ModelError::Discard {
+                        message: e.to_string(),
+                        last_successful_time: t,
+                    })?;
+            self.sim.y = y1;
+            self.sim.time = t_next;
+            if in_window {
+                self.sim.window_time += step;
+                self.sim.running.accumulate(y1[INT_AW2] - y0[INT_AW2]);
+                if hits_boundary {
+                    self.sim.running.close_bin();
+                }
+                self.sim.peak_a_w = self.sim.peak_a_w.max(now.a_w.abs());
+            }
+        }
+        Ok(())
+    }
+
+    /// Recomputes the outputs at the current state, e.g. after inputs changed at a
+    /// communication point (F_t, a_u, q, dq depend on q_in and dq_in directly).
+    pub fn refresh_outputs(&mut self) -> Result<(), ModelError> {
+        let config = self.config.take().ok_or(ModelError::NotInitialized)?;
+        let result = self.update_outputs(&config);
+        self.config = Some(config);
+        result
+    }
+
+    fn update_outputs(&mut self, cfg: &Config) -> Result<(), ModelError> {
+        let sim = &self.sim;
+        let in_window = sim.time >= cfg.evaluation_start;
+        let (_, now) = cfg
+            .rhs(sim.time, &sim.y, in_window, &self.variables.inputs)
+            .map_err(|e| ModelError::Discard {
+                message: e.to_string(),
+                last_successful_time: sim.time,
+            })?;
+        let y = &sim.y;
+        let o = &mut self.variables.outputs;
+        o.z_s = y[Z_S];
+        o.z_u = y[Z_U];
+        o.vz_s = y[VZ_S];
+        o.vz_u = y[VZ_U];
+        o.a_s = now.acc.a_s;
+        o.a_u = now.acc.a_u;
+        o.z_susp = y[Z_S] - y[Z_U];
+        o.V_e = now.acc.spring.volume;
+        o.p_e = now.acc.spring.pressure;
+        o.k_air = now.acc.spring.stiffness;
+        o.F_air = now.acc.spring.force;
+        o.F_t = now.acc.tyre.dynamic;
+        o.contact = now.acc.tyre.contact;
+        o.q = now.road.q;
+        o.dq = now.road.dq;
+        o.x = match &cfg.road {
+            RoadInput::Internal { speed, .. } => speed * (sim.time - cfg.start_time),
+            RoadInput::External => self.variables.parameters.v * (sim.time - cfg.start_time),
+        };
+        o.a_w = now.a_w;
+        let t_w = sim.window_time;
+        let mean = |integral: f64| {
+            if t_w > 0.0 {
+                integral.max(0.0) / t_w
+            } else {
+                0.0
+            }
+        };
+        o.a_wb = mean(y[INT_AW2]).sqrt();
+        o.F_t_rms = mean(y[INT_FT2]).sqrt();
+        o.DLC = o.F_t_rms / cfg.car.tyre.static_load;
+        o.z_susp_rms = mean(y[INT_Z2]).sqrt();
+        o.VDV = y[INT_AW4].max(0.0).powf(0.25);
+        o.MTVV = sim.running.maximum;
+        o.crestFactor = if o.a_wb > 0.0 {
+            sim.peak_a_w / o.a_wb
+        } else {
+            0.0
+        };
+        o.liftOffFraction = mean(y[INT_OFF]);
+        o.evaluationTime = t_w;
+        o.comfortLevel = comfort::comfort_level(o.a_wb);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(model: &mut Model, duration: f64, comm: f64) {
+        let steps = (duration / comm).round() as usize;
+        for _ in 0..steps {
+            model.do_step(comm).unwrap();
+        }
+    }
+
+    #[test]
+    fn static_equilibrium_stays_put() {
+        let mut m = Model::new();
+        m.variables.parameters.roadSource = RoadSource::External;
+        m.setup_experiment(0.0, Some(5.0));
+        m.initialize().unwrap();
+        run(&mut m, 5.0, 0.01);
+        let o = &m.variables.outputs;
+        assert_eq!((o.z_s, o.z_u, o.a_s, o.F_t), (0.0, 0.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn window_and_bins_are_exact() {
+        let mut m = Model::new();
+        m.variables.parameters.evaluationStart = 0.0123;
+        m.setup_experiment(0.0, Some(3.0));
+        m.initialize().unwrap();
+        // An odd communication step that is no multiple of the substep or bin.
+        run(&mut m, 3.0 - 0.0007, 0.0037);
+        let o = &m.variables.outputs;
+        assert!((o.evaluationTime - (m.time() - 0.0123)).abs() < 1e-9);
+        assert!(o.MTVV > 0.0 && o.a_wb > 0.0);
+    }
+
+    #[test]
+    fn collapse_is_a_discard_with_the_time_reached() {
+        let mut m = Model::new();
+        let p = &mut m.variables.parameters;
+        p.roadSource = RoadSource::External;
+        p.tyreLiftOff = false;
+        // The linear spring has no gas-law stiffening, so a large bump can collapse the bag.
+        p.airSpring = AirSpringModel::Linear;
+        m.setup_experiment(0.0, None);
+        m.initialize().unwrap();
+        // A road step of 1 m upward pushes the axle far into the bag (V_0 / alpha = 0.37 m).
+        m.variables.inputs.q_in = 1.0;
+        let mut outcome = Ok(());
+        for _ in 0..200 {
+            outcome = m.do_step(0.01);
+            if outcome.is_err() {
+                break;
+            }
+        }
+        match outcome {
+            Err(ModelError::Discard {
+                message,
+                last_successful_time,
+            }) => {
+                assert!(message.contains("V_e"), "{message}");
+                assert!(last_successful_time > 0.0 && last_successful_time == m.time());
+                assert!(m.variables.outputs.V_e > 0.0);
+            }
+            other => panic!("expected a discard, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn invalid_parameters_are_named() {
+        let mut m = Model::new();
+        m.variables.parameters.m_s = -1.0;
+        let e = m.initialize().unwrap_err().to_string();
+        assert!(e.contains("m_s") && e.contains("> 0"), "{e}");
+        let mut m = Model::new();
+        m.variables.parameters.v = 40.0;
+        let e = m.initialize().unwrap_err().to_string();
+        assert!(e.contains("sample-rate limit"), "{e}");
+    }
+}

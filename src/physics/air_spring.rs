@@ -1,0 +1,256 @@
+//! Air spring of the paper, eqs. 3-9, with the sign of eq. 9 corrected.
+//!
+//! The gas is polytropic, `p_e V_e^n = const` (eq. 4). The effective volume and area vary
+//! with the stroke (eq. 9). The paper writes `V_e = V_0 - alpha (z_b - z_a)`, which shrinks the
+//! bag when the body rises; physically the bag grows on extension, so with the extension-positive
+//! stroke `z = z_s - z_u` we use
+//!
+//! ```text
+//! V_e = V_0 + alpha z,   A_e = A_0 - beta z,
+//! ```
+//!
+//! i.e. `alpha = dV_e/dz` (= A_0 for a straight piston) and `beta = dA_e/d(compression)`, which is
+//! the `dA_e/dz` of eqs. 7-8 where the paper's z is compression (its eq. 6, dV_e/dz = -A_e).
+//! The force pushing body and axle apart is `F = p_g A_e` with gauge pressure `p_g = p_e - p_a`;
+//! its stiffness `k = -dF/dz` is eq. 7 with `A_e^2` generalised to `alpha A_e`:
+//!
+//! ```text
+//! k_air = n p_e alpha A_e / V_e + p_g beta.
+//! ```
+
+#![forbid(unsafe_code)]
+
+use std::fmt;
+
+/// Which force law the spring uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AirSpringKind {
+    /// Polytropic gas with stroke-dependent volume and area.
+    Nonlinear,
+    /// Constant stiffness `k_air0` of eq. 8 at design height.
+    Linear,
+}
+
+/// Parameters of the air spring, with the static (design-height) gauge pressure in use.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AirSpring {
+    pub kind: AirSpringKind,
+    /// Static gauge pressure at design height, Pa (p_0, or m_s g / A_0 with levelling).
+    pub p_static: f64,
+    /// Atmospheric pressure, Pa.
+    pub p_a: f64,
+    pub v_0: f64,
+    pub a_0: f64,
+    pub alpha: f64,
+    pub beta: f64,
+    pub n: f64,
+}
+
+/// The spring at one stroke.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AirSpringState {
+    /// Effective volume V_e, m3.
+    pub volume: f64,
+    /// Effective area A_e, m2.
+    pub area: f64,
+    /// Absolute pressure p_e, Pa.
+    pub pressure: f64,
+    /// Total force p_g A_e pushing body and axle apart, N.
+    pub force: f64,
+    /// Force minus its static value p_static A_0: the force that enters eqs. 1-2 in
+    /// equilibrium coordinates, N.
+    pub dynamic_force: f64,
+    /// Current stiffness -dF/dz (eq. 7), N/m.
+    pub stiffness: f64,
+}
+
+/// A stroke the spring cannot take.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AirSpringError {
+    /// The effective volume would be zero or negative: the bag has collapsed.
+    VolumeCollapsed { stroke: f64, volume: f64 },
+    /// The effective area would be zero or negative.
+    AreaVanished { stroke: f64, area: f64 },
+}
+
+impl fmt::Display for AirSpringError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            AirSpringError::VolumeCollapsed { stroke, volume } => write!(
+                f,
+                "air-spring volume collapsed: stroke z_susp = {stroke:.6} m gives V_e = {volume:.6e} m3; \
+                 V_e = V_0 + alpha z_susp must stay positive (bump stops are not modelled)"
+            ),
+            AirSpringError::AreaVanished { stroke, area } => write!(
+                f,
+                "air-spring effective area vanished: stroke z_susp = {stroke:.6} m gives A_e = {area:.6e} m2; \
+                 A_e = A_0 - beta z_susp must stay positive"
+            ),
+        }
+    }
+}
+
+impl AirSpring {
+    /// Absolute static pressure p_static + p_a.
+    pub fn static_absolute_pressure(&self) -> f64 {
+        self.p_static + self.p_a
+    }
+
+    /// Static force at design height, p_static A_0.
+    pub fn static_force(&self) -> f64 {
+        self.p_static * self.a_0
+    }
+
+    /// Stiffness at design height, eq. 8: `n (p_static + p_a) alpha A_0 / V_0 + p_static beta`.
+    pub fn design_height_stiffness(&self) -> f64 {
+        self.n * self.static_absolute_pressure() * self.alpha * self.a_0 / self.v_0
+            + self.p_static * self.beta
+    }
+
+    /// The spring at stroke `z` (extension positive).
+    pub fn evaluate(&self, z: f64) -> Result<AirSpringState, AirSpringError> {
+        let volume = self.v_0 + self.alpha * z;
+        if volume <= 0.0 || !volume.is_finite() {
+            return Err(AirSpringError::VolumeCollapsed { stroke: z, volume });
+        }
+        let area = self.a_0 - self.beta * z;
+        if area <= 0.0 || !area.is_finite() {
+            return Err(AirSpringError::AreaVanished { stroke: z, area });
+        }
+        let p_abs0 = self.static_absolute_pressure();
+        Ok(match self.kind {
+            AirSpringKind::Nonlinear => {
+                // Eq. 4: p_e V_e^n = (p_static + p_a) V_0^n.
+                let pressure = p_abs0 * (self.v_0 / volume).powf(self.n);
+                let gauge = pressure - self.p_a;
+                let force = gauge * area;
+                AirSpringState {
+                    volume,
+                    area,
+                    pressure,
+                    force,
+                    dynamic_force: force - self.static_force(),
+                    stiffness: self.n * pressure * self.alpha * area / volume + gauge * self.beta,
+                }
+            }
+            AirSpringKind::Linear => {
+                let stiffness = self.design_height_stiffness();
+                let dynamic_force = -stiffness * z;
+                // Linearised gas law around design height, for the reported pressure.
+                let pressure = p_abs0 * (1.0 - self.n * self.alpha * z / self.v_0);
+                AirSpringState {
+                    volume,
+                    area,
+                    pressure,
+                    force: self.static_force() + dynamic_force,
+                    dynamic_force,
+                    stiffness,
+                }
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper_spring(kind: AirSpringKind, beta: f64) -> AirSpring {
+        AirSpring {
+            kind,
+            p_static: 2.865e6,
+            p_a: 1e5,
+            v_0: 0.0333,
+            a_0: 0.0906,
+            alpha: 0.0906,
+            beta,
+            n: 1.4,
+        }
+    }
+
+    /// Eq. 8 written out as the paper prints it (its eq. 7 at V_e = V_0, A_e = A_0).
+    fn paper_eq8(s: &AirSpring) -> f64 {
+        let v_e = s.v_0; // design height, z = 0
+        let p_abs = (s.p_static + s.p_a) * (s.v_0 / v_e).powf(s.n); // (p_0 + p_a)(V_0/V_e)^n
+        s.n * (s.p_a + p_abs - s.p_a) * s.a_0 * s.a_0 / v_e + (p_abs - s.p_a) * s.beta
+    }
+
+    #[test]
+    fn eq8_matches_eq7_at_design_height() {
+        for beta in [0.0, 0.05, -0.1] {
+            let s = paper_spring(AirSpringKind::Nonlinear, beta);
+            let at_zero = s.evaluate(0.0).unwrap();
+            let k8 = s.design_height_stiffness();
+            assert!((at_zero.stiffness - k8).abs() <= 1e-9 * k8);
+            assert!((k8 - paper_eq8(&s)).abs() <= 1e-9 * k8);
+            assert!(at_zero.dynamic_force.abs() < 1e-6);
+        }
+        // The paper's numbers: n (p_0 + p_a) A_0^2 / V_0 = 1.4 * 2.965e6 * 0.0906^2 / 0.0333.
+        let k = paper_spring(AirSpringKind::Nonlinear, 0.0).design_height_stiffness();
+        assert!((k - 1.4 * 2.965e6 * 0.0906 * 0.0906 / 0.0333).abs() < 1e-6);
+    }
+
+    #[test]
+    fn stiffness_is_minus_the_derivative_of_the_gas_law_force() {
+        // The force straight from eq. 4 (no use of the stiffness formula).
+        for beta in [0.0, 0.08] {
+            let s = paper_spring(AirSpringKind::Nonlinear, beta);
+            let force = |z: f64| {
+                let v = s.v_0 + s.alpha * z;
+                let p = (s.p_static + s.p_a) * (s.v_0 / v).powf(s.n);
+                (p - s.p_a) * (s.a_0 - s.beta * z)
+            };
+            for z in [-0.1, -0.03, 0.0, 0.02, 0.1] {
+                let h = 1e-6;
+                let fd = -(force(z + h) - force(z - h)) / (2.0 * h);
+                let st = s.evaluate(z).unwrap();
+                assert!((st.force - force(z)).abs() <= 1e-9 * force(z).abs());
+                assert!(
+                    (st.stiffness - fd).abs() <= 1e-5 * fd.abs(),
+                    "z={z}: {} vs {fd}",
+                    st.stiffness
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_bag_grows_and_softens_on_extension() {
+        let s = paper_spring(AirSpringKind::Nonlinear, 0.0);
+        let ext = s.evaluate(0.05).unwrap();
+        let comp = s.evaluate(-0.05).unwrap();
+        assert!(ext.volume > s.v_0 && comp.volume < s.v_0);
+        assert!(ext.dynamic_force < 0.0 && comp.dynamic_force > 0.0);
+        // Progressive: stiffer in compression.
+        assert!(comp.stiffness > ext.stiffness);
+    }
+
+    #[test]
+    fn linear_spring_is_eq8_everywhere() {
+        let s = paper_spring(AirSpringKind::Linear, 0.0);
+        let k = s.design_height_stiffness();
+        let st = s.evaluate(-0.02).unwrap();
+        assert!((st.dynamic_force - 0.02 * k).abs() < 1e-6);
+        assert_eq!(st.stiffness, k);
+    }
+
+    #[test]
+    fn collapse_is_an_error_not_nan() {
+        let s = paper_spring(AirSpringKind::Nonlinear, 0.0);
+        let z = -s.v_0 / s.alpha;
+        assert!(matches!(
+            s.evaluate(z),
+            Err(AirSpringError::VolumeCollapsed { .. })
+        ));
+        assert!(matches!(
+            s.evaluate(z - 1.0),
+            Err(AirSpringError::VolumeCollapsed { .. })
+        ));
+        assert!(matches!(
+            s.evaluate(f64::NAN),
+            Err(AirSpringError::VolumeCollapsed { .. })
+        ));
+        let msg = s.evaluate(z).unwrap_err().to_string();
+        assert!(msg.contains("V_e"), "{msg}");
+    }
+}

@@ -1,0 +1,181 @@
+//! The quarter car, eqs. 1-2, by Newton's second law in equilibrium coordinates:
+//!
+//! ```text
+//! m_s a_s =  F_air,dyn(z) - c (vz_s - vz_u)
+//! m_u a_u = -F_air,dyn(z) + c (vz_s - vz_u) + F_t,dyn
+//! ```
+//!
+//! with `z = z_s - z_u`. For the linear spring, `F_air,dyn = -k_air0 z` and these are the
+//! paper's eqs. 1-2 (whose signs are written for the same up-positive coordinates).
+
+#![forbid(unsafe_code)]
+
+use nalgebra::{Matrix2, SymmetricEigen};
+
+use super::air_spring::{AirSpring, AirSpringError, AirSpringState};
+use super::tyre::{Tyre, TyreForce};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct QuarterCar {
+    pub m_s: f64,
+    pub m_u: f64,
+    /// Damper coefficient c, N s/m.
+    pub c: f64,
+    pub air_spring: AirSpring,
+    pub tyre: Tyre,
+}
+
+/// Displacements from static equilibrium (m) and velocities (m/s), up positive.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MechanicalState {
+    pub z_s: f64,
+    pub vz_s: f64,
+    pub z_u: f64,
+    pub vz_u: f64,
+}
+
+/// Road under the tyre: elevation q (m) and its time rate dq (m/s).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RoadPoint {
+    pub q: f64,
+    pub dq: f64,
+}
+
+/// Everything eqs. 1-2 give at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Accelerations {
+    pub a_s: f64,
+    pub a_u: f64,
+    pub spring: AirSpringState,
+    pub tyre: TyreForce,
+    /// Damper force c (vz_s - vz_u), N (positive when extending).
+    pub damper_force: f64,
+}
+
+impl QuarterCar {
+    pub fn accelerations(
+        &self,
+        state: &MechanicalState,
+        road: RoadPoint,
+    ) -> Result<Accelerations, AirSpringError> {
+        let stroke = state.z_s - state.z_u;
+        let spring = self.air_spring.evaluate(stroke)?;
+        let damper_force = self.c * (state.vz_s - state.vz_u);
+        let tyre = self.tyre.force(road.q - state.z_u, road.dq - state.vz_u);
+        let suspension = spring.dynamic_force - damper_force;
+        Ok(Accelerations {
+            a_s: suspension / self.m_s,
+            a_u: (tyre.dynamic - suspension) / self.m_u,
+            spring,
+            tyre,
+            damper_force,
+        })
+    }
+
+    /// Undamped natural frequencies (body, wheel) in Hz of the linearised car:
+    /// the eigenvalues of M^-1/2 K M^-1/2 with K built from k_air0 and k_t.
+    pub fn natural_frequencies(&self) -> (f64, f64) {
+        let k_s = self.air_spring.design_height_stiffness();
+        let k_t = self.tyre.k_t;
+        let (rs, ru) = (self.m_s.sqrt(), self.m_u.sqrt());
+        let k = Matrix2::new(
+            k_s / (rs * rs),
+            -k_s / (rs * ru),
+            -k_s / (rs * ru),
+            (k_s + k_t) / (ru * ru),
+        );
+        let eig = SymmetricEigen::new(k).eigenvalues;
+        let (lo, hi) = if eig[0] <= eig[1] {
+            (eig[0], eig[1])
+        } else {
+            (eig[1], eig[0])
+        };
+        let to_hz = |w2: f64| w2.max(0.0).sqrt() / (2.0 * std::f64::consts::PI);
+        (to_hz(lo), to_hz(hi))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::AirSpringKind;
+
+    pub(crate) fn paper_car(kind: AirSpringKind) -> QuarterCar {
+        let g = 9.81;
+        QuarterCar {
+            m_s: 4871.0,
+            m_u: 1554.0,
+            c: 25539.0,
+            air_spring: AirSpring {
+                kind,
+                p_static: 2.865e6,
+                p_a: 1e5,
+                v_0: 0.0333,
+                a_0: 0.0906,
+                alpha: 0.0906,
+                beta: 0.0,
+                n: 1.4,
+            },
+            tyre: Tyre {
+                k_t: 1.7933e6,
+                c_t: 2414.0,
+                static_load: (4871.0 + 1554.0) * g,
+                lift_off: true,
+            },
+        }
+    }
+
+    #[test]
+    fn equilibrium_is_at_rest() {
+        let car = paper_car(AirSpringKind::Nonlinear);
+        let acc = car
+            .accelerations(&MechanicalState::default(), RoadPoint::default())
+            .unwrap();
+        assert_eq!(acc.a_s, 0.0);
+        assert_eq!(acc.a_u, 0.0);
+        assert!(acc.tyre.contact);
+    }
+
+    #[test]
+    fn natural_frequencies_match_the_two_mass_closed_form() {
+        let car = paper_car(AirSpringKind::Linear);
+        let (fb, fw) = car.natural_frequencies();
+        // Closed form of det(K - w^2 M) = 0 for the 2-DOF chain.
+        let (ks, kt, ms, mu) = (
+            car.air_spring.design_height_stiffness(),
+            car.tyre.k_t,
+            car.m_s,
+            car.m_u,
+        );
+        let b = ks / ms + (ks + kt) / mu;
+        let c = ks * kt / (ms * mu);
+        let w1 = ((b - (b * b - 4.0 * c).sqrt()) / 2.0).sqrt();
+        let w2 = ((b + (b * b - 4.0 * c).sqrt()) / 2.0).sqrt();
+        let tau = 2.0 * std::f64::consts::PI;
+        assert!((fb - w1 / tau).abs() < 1e-9 && (fw - w2 / tau).abs() < 1e-9);
+        assert!(fb > 1.0 && fb < 3.0 && fw > 5.0 && fw < 10.0, "{fb} {fw}");
+    }
+
+    #[test]
+    fn passive_suspension_dissipates() {
+        // d/dt of kinetic + spring energy equals minus the damper power (zero road, glued tyre).
+        let mut car = paper_car(AirSpringKind::Linear);
+        car.tyre.lift_off = false;
+        let s = MechanicalState {
+            z_s: 0.01,
+            vz_s: 0.3,
+            z_u: -0.004,
+            vz_u: -0.2,
+        };
+        let a = car.accelerations(&s, RoadPoint::default()).unwrap();
+        let ks = car.air_spring.design_height_stiffness();
+        let z = s.z_s - s.z_u;
+        let dz = s.vz_s - s.vz_u;
+        let power = car.m_s * s.vz_s * a.a_s
+            + car.m_u * s.vz_u * a.a_u
+            + ks * z * dz
+            + car.tyre.k_t * s.z_u * s.vz_u;
+        let dissipation = -(car.c * dz * dz + car.tyre.c_t * s.vz_u * s.vz_u);
+        assert!((power - dissipation).abs() < 1e-6 * dissipation.abs());
+    }
+}

@@ -1,0 +1,361 @@
+//! ISO 8608 random road by harmonic superposition (the paper's eq. 10, written over distance).
+//!
+//! ISO 8608 gives the displacement PSD `Gd(n) = Gd(n0) (n / n0)^-w`, `n0 = 0.1 cycles/m`,
+//! `w = 2`, with `Gd(n0)` the geometric mean of the class (16e-6 m3 for A, x4 per class). The
+//! paper cites "ISO 8068": a typo for ISO 8608.
+//!
+//! The profile is `q(x) = sum_k A_k sin(2 pi n_k x + phi_k)` with N harmonics, one in each of N
+//! equal bands of `[n_min, n_max]`. Each frequency `n_k` is jittered uniformly inside its band
+//! (so the profile does not repeat with period `1/dn`), each phase `phi_k` is uniform in
+//! `[0, 2 pi)`, and `A_k^2 / 2` is the band's variance `int Gd dn` (the exact band integral
+//! rather than the midpoint `Gd(n_mid) dn` of eq. 10, so the total variance is exactly
+//! `sigma^2 = Gd(n0) n0^2 (1/n_min - 1/n_max)` for any N). Amplitudes are deterministic, not
+//! Rayleigh-distributed: the one-sided PSD of the profile is Gd(n) and nothing else.
+//!
+//! Cost: the sum is evaluated once, at initialization, at the nodes of a uniform distance grid by
+//! an inverse FFT (each harmonic's jittered frequency is a random FFT bin `j/L` inside its band,
+//! L the road length, so the nodes carry the exact sum of those sines), together with its exact spectral derivative
+//! `dq/dx`. Between nodes the profile is the cubic Hermite interpolant of (q, dq/dx), whose
+//! derivative is used for `dq/dt = v dq/dx`: per step the road costs one interpolation, whatever N.
+//! The grid spacing is `1/(8 n_max)`, which keeps the interpolation error of the shortest
+//! wavelength below 0.1 %. Memory is 16 bytes per node; beyond `MAX_NODES` the road repeats.
+//!
+//! Determinism: phases and jitter come from ChaCha8 seeded with `roadSeed` (a specified stream),
+//! the FFT is rustfft's scalar planner (no run-time choice of SIMD kernels), so one seed gives the
+//! same road in every run and thread.
+
+#![forbid(unsafe_code)]
+
+use std::f64::consts::PI;
+use std::fmt;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rustfft::{FftPlannerScalar, num_complex::Complex};
+
+/// Reference spatial frequency of ISO 8608, cycles/m.
+pub const N0: f64 = 0.1;
+/// Grid nodes per shortest wavelength 1/n_max.
+pub const NODES_PER_SHORTEST_WAVELENGTH: f64 = 8.0;
+/// Smallest FFT size (keeps very short roads well resolved).
+pub const MIN_NODES: usize = 1 << 12;
+/// Largest FFT size: 2^21 nodes = 32 MiB; a longer drive sees the road repeat.
+pub const MAX_NODES: usize = 1 << 21;
+
+/// Gd(n0) of ISO 8608 class `index` (0 = A ... 7 = H), geometric mean, m3.
+pub fn class_gd_n0(index: usize) -> f64 {
+    16e-6 * 4f64.powi(index as i32)
+}
+
+/// One-sided displacement PSD of ISO 8608 with waviness 2, m3.
+pub fn psd(gd_n0: f64, n: f64) -> f64 {
+    gd_n0 * (n / N0).powi(-2)
+}
+
+/// Variance of the profile between spatial frequencies `n_a < n_b`: int Gd dn, m2.
+pub fn band_variance(gd_n0: f64, n_a: f64, n_b: f64) -> f64 {
+    gd_n0 * N0 * N0 * (1.0 / n_a - 1.0 / n_b)
+}
+
+/// What to generate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoadSpec {
+    pub gd_n0: f64,
+    pub n_min: f64,
+    pub n_max: f64,
+    pub harmonics: usize,
+    pub seed: u64,
+    /// Distance the road must cover before it may repeat, m.
+    pub length: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum RoadError {
+    InvalidBand { n_min: f64, n_max: f64 },
+    InvalidLength(f64),
+    NoHarmonics,
+}
+
+impl fmt::Display for RoadError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RoadError::InvalidBand { n_min, n_max } => write!(
+                f,
+                "road band n_min = {n_min} .. n_max = {n_max} cycles/m is invalid: need 0 < n_min < n_max"
+            ),
+            RoadError::InvalidLength(l) => {
+                write!(f, "road length {l} m is invalid: need a finite length >= 0")
+            }
+            RoadError::NoHarmonics => write!(f, "roadHarmonics must be at least 1"),
+        }
+    }
+}
+
+/// A generated road: nodes of q and dq/dx on a periodic uniform grid.
+#[derive(Debug, PartialEq)]
+pub struct RoadProfile {
+    dx: f64,
+    length: f64,
+    elevation: Vec<f64>,
+    slope: Vec<f64>,
+    /// True if the requested length did not fit in `MAX_NODES`: the road repeats earlier.
+    pub truncated: bool,
+}
+
+impl RoadProfile {
+    pub fn generate(spec: &RoadSpec) -> Result<Self, RoadError> {
+        if !(spec.n_min > 0.0 && spec.n_max > spec.n_min && spec.n_max.is_finite()) {
+            return Err(RoadError::InvalidBand {
+                n_min: spec.n_min,
+                n_max: spec.n_max,
+            });
+        }
+        if !(spec.length >= 0.0 && spec.length.is_finite()) {
+            return Err(RoadError::InvalidLength(spec.length));
+        }
+        if spec.harmonics == 0 {
+            return Err(RoadError::NoHarmonics);
+        }
+        let dx = 1.0 / (NODES_PER_SHORTEST_WAVELENGTH * spec.n_max);
+        let wanted = (spec.length / dx).ceil() as usize;
+        let nodes = wanted
+            .max(MIN_NODES)
+            .checked_next_power_of_two()
+            .unwrap_or(MAX_NODES)
+            .min(MAX_NODES);
+        let truncated = wanted > nodes;
+        let length = nodes as f64 * dx;
+
+        // Spectrum: each harmonic's complex amplitude A e^{i phi} in the bin nearest n_k.
+        let mut spectrum = vec![Complex::new(0.0, 0.0); nodes];
+        let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+        let band = (spec.n_max - spec.n_min) / spec.harmonics as f64;
+        let highest_bin = nodes / 2 - 1;
+        for k in 0..spec.harmonics {
+            let lo = spec.n_min + k as f64 * band;
+            let hi = lo + band;
+            let jitter: f64 = rng.random();
+            let phase = 2.0 * PI * rng.random::<f64>();
+            let amplitude = (2.0 * band_variance(spec.gd_n0, lo, hi)).sqrt();
+            // The jittered frequency on the FFT grid, kept inside the band's own bins so that
+            // two harmonics never share a bin (their powers would not add).
+            let (first, end) = ((lo * length).ceil(), (hi * length).ceil());
+            let bin = if end > first {
+                first + (jitter * (end - first)).floor().min(end - first - 1.0)
+            } else {
+                ((lo + jitter * band) * length).round()
+            };
+            let bin = (bin as usize).clamp(1, highest_bin);
+            spectrum[bin] += Complex::from_polar(amplitude, phase);
+        }
+        // dq/dx has spectrum X_j * 2 pi i n_j.
+        let mut derivative: Vec<Complex<f64>> = spectrum
+            .iter()
+            .enumerate()
+            .map(|(j, x)| x * Complex::new(0.0, 2.0 * PI * j as f64 / length))
+            .collect();
+        // Unnormalised inverse DFT: y_m = sum_j X_j e^{2 pi i j m / M}; q_m = Im y_m.
+        let fft = FftPlannerScalar::new().plan_fft_inverse(nodes);
+        fft.process(&mut spectrum);
+        fft.process(&mut derivative);
+        Ok(RoadProfile {
+            dx,
+            length,
+            elevation: spectrum.iter().map(|c| c.im).collect(),
+            slope: derivative.iter().map(|c| c.im).collect(),
+            truncated,
+        })
+    }
+
+    /// Elevation q (m) and slope dq/dx at distance `x` (periodic with `length()`).
+    #[inline]
+    pub fn sample(&self, x: f64) -> (f64, f64) {
+        let nodes = self.elevation.len();
+        let position = x.rem_euclid(self.length) / self.dx;
+        let cell = position.floor();
+        let t = position - cell;
+        let i = (cell as usize).min(nodes - 1);
+        let j = if i + 1 == nodes { 0 } else { i + 1 };
+        let (q0, q1) = (self.elevation[i], self.elevation[j]);
+        let (m0, m1) = (self.slope[i] * self.dx, self.slope[j] * self.dx);
+        // Cubic Hermite basis on [0, 1] and its derivative.
+        let t2 = t * t;
+        let t3 = t2 * t;
+        let q = (2.0 * t3 - 3.0 * t2 + 1.0) * q0
+            + (t3 - 2.0 * t2 + t) * m0
+            + (-2.0 * t3 + 3.0 * t2) * q1
+            + (t3 - t2) * m1;
+        let dq_dt = (6.0 * t2 - 6.0 * t) * q0
+            + (3.0 * t2 - 4.0 * t + 1.0) * m0
+            + (-6.0 * t2 + 6.0 * t) * q1
+            + (3.0 * t2 - 2.0 * t) * m1;
+        (q, dq_dt / self.dx)
+    }
+
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+
+    pub fn spacing(&self) -> f64 {
+        self.dx
+    }
+
+    pub fn nodes(&self) -> usize {
+        self.elevation.len()
+    }
+
+    /// Heap and inline memory of this profile, bytes.
+    pub fn memory_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + (self.elevation.capacity() + self.slope.capacity()) * std::mem::size_of::<f64>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(class: usize, seed: u64) -> RoadSpec {
+        RoadSpec {
+            gd_n0: class_gd_n0(class),
+            n_min: 0.011,
+            n_max: 2.83,
+            harmonics: 2000,
+            seed,
+            length: 4000.0,
+        }
+    }
+
+    #[test]
+    fn class_values_are_iso8608_geometric_means() {
+        let expected = [
+            16.0, 64.0, 256.0, 1024.0, 4096.0, 16384.0, 65536.0, 262144.0,
+        ];
+        for (i, e) in expected.iter().enumerate() {
+            assert!((class_gd_n0(i) * 1e6 - e).abs() < 1e-9);
+        }
+        // Class B sigma over the default band is about 7.6 mm.
+        let sigma = band_variance(class_gd_n0(1), 0.011, 2.83).sqrt();
+        assert!((sigma - 7.61e-3).abs() < 0.01e-3, "{sigma}");
+    }
+
+    #[test]
+    fn rms_of_the_nodes_is_the_band_variance() {
+        let road = RoadProfile::generate(&spec(1, 7)).unwrap();
+        let n = road.nodes() as f64;
+        let var: f64 = road.elevation.iter().map(|q| q * q).sum::<f64>() / n;
+        let mean: f64 = road.elevation.iter().sum::<f64>() / n;
+        let expected = band_variance(class_gd_n0(1), 0.011, 2.83);
+        // Over the whole period the harmonics are orthogonal: the sum of A^2/2 is exact.
+        assert!((var / expected - 1.0).abs() < 1e-9, "{var} vs {expected}");
+        assert!(mean.abs() < 1e-12);
+    }
+
+    #[test]
+    fn slope_and_interpolation_agree_with_the_direct_sum() {
+        // A short road with few harmonics, compared with the sum of sines evaluated directly.
+        let s = RoadSpec {
+            harmonics: 20,
+            length: 500.0,
+            ..spec(1, 3)
+        };
+        let road = RoadProfile::generate(&s).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let band = (s.n_max - s.n_min) / 20.0;
+        let mut harmonics = Vec::new();
+        for k in 0..20 {
+            let lo = s.n_min + k as f64 * band;
+            let jitter: f64 = rng.random();
+            let phase = 2.0 * PI * rng.random::<f64>();
+            let l = road.length();
+            let (first, end) = ((lo * l).ceil(), ((lo + band) * l).ceil());
+            let n = (first + (jitter * (end - first)).floor()) / l;
+            harmonics.push((
+                (2.0 * band_variance(s.gd_n0, lo, lo + band)).sqrt(),
+                n,
+                phase,
+            ));
+        }
+        let amp_max: f64 = harmonics.iter().map(|h| h.0).sum();
+        for i in 0..2000 {
+            let x = i as f64 * 0.2371;
+            let (q, dq) = road.sample(x);
+            let q_ref: f64 = harmonics
+                .iter()
+                .map(|(a, n, p)| a * (2.0 * PI * n * x + p).sin())
+                .sum();
+            let dq_ref: f64 = harmonics
+                .iter()
+                .map(|(a, n, p)| a * 2.0 * PI * n * (2.0 * PI * n * x + p).cos())
+                .sum();
+            assert!((q - q_ref).abs() < 2e-3 * amp_max, "x={x}: {q} vs {q_ref}");
+            assert!(
+                (dq - dq_ref).abs() < 2e-2 * amp_max * 2.0 * PI * s.n_max,
+                "x={x}: {dq} vs {dq_ref}"
+            );
+        }
+    }
+
+    #[test]
+    fn same_seed_same_road_other_seed_other_road() {
+        let a = RoadProfile::generate(&spec(1, 11)).unwrap();
+        let b = RoadProfile::generate(&spec(1, 11)).unwrap();
+        let c = RoadProfile::generate(&spec(1, 12)).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a.elevation, c.elevation);
+        let handles: Vec<_> = (0..4)
+            .map(|_| std::thread::spawn(|| RoadProfile::generate(&spec(1, 11)).unwrap()))
+            .collect();
+        for h in handles {
+            assert_eq!(h.join().unwrap(), a);
+        }
+    }
+
+    #[test]
+    fn each_class_doubles_the_rms() {
+        let rms = |class| {
+            let r = RoadProfile::generate(&spec(class, 5)).unwrap();
+            (r.elevation.iter().map(|q| q * q).sum::<f64>() / r.nodes() as f64).sqrt()
+        };
+        for class in 0..7 {
+            assert!((rms(class + 1) / rms(class) - 2.0).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn memory_is_bounded_and_reported() {
+        let r = RoadProfile::generate(&spec(1, 1)).unwrap();
+        assert!(r.memory_bytes() <= 4 << 20, "{}", r.memory_bytes());
+        let huge = RoadProfile::generate(&RoadSpec {
+            length: 1e7,
+            ..spec(1, 1)
+        })
+        .unwrap();
+        assert!(huge.truncated && huge.nodes() == MAX_NODES);
+    }
+
+    #[test]
+    fn bad_specs_are_errors() {
+        assert!(
+            RoadProfile::generate(&RoadSpec {
+                n_min: 3.0,
+                ..spec(1, 1)
+            })
+            .is_err()
+        );
+        assert!(
+            RoadProfile::generate(&RoadSpec {
+                harmonics: 0,
+                ..spec(1, 1)
+            })
+            .is_err()
+        );
+        assert!(
+            RoadProfile::generate(&RoadSpec {
+                length: f64::NAN,
+                ..spec(1, 1)
+            })
+            .is_err()
+        );
+    }
+}
