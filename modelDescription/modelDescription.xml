@@ -27,7 +27,7 @@
     canRunAsynchronuously="false"
     canBeInstantiatedOnlyOncePerProcess="false"
     canNotUseMemoryManagementFunctions="true"
-    canGetAndSetFMUstate="false"
+    canGetAndSetFMUstate="true"
     canSerializeFMUstate="false"
     providesDirectionalDerivative="false"/>
 
@@ -122,8 +122,8 @@
     <!-- 21 --><ScalarVariable name="roadSeed" valueReference="20" causality="parameter" variability="fixed" description="Seed of the random phases and frequency jitter of the internal road"><Integer start="1"/></ScalarVariable>
     <!-- 22 --><ScalarVariable name="n_min" valueReference="21" causality="parameter" variability="fixed" description="Lowest spatial frequency of the internal road"><Real unit="1/m" start="0.011" min="0"/></ScalarVariable>
     <!-- 23 --><ScalarVariable name="n_max" valueReference="22" causality="parameter" variability="fixed" description="Highest spatial frequency of the internal road"><Real unit="1/m" start="2.83" min="0" max="100"/></ScalarVariable>
-    <!-- 24 --><ScalarVariable name="roadHarmonics" valueReference="23" causality="parameter" variability="fixed" description="Number of harmonics N of the superposition (eq. 10), one per equal band of n_min..n_max"><Integer start="2000" min="1" max="1000000"/></ScalarVariable>
-    <!-- 25 --><ScalarVariable name="roadLength" valueReference="24" causality="parameter" variability="fixed" description="Length of the generated road before it repeats; 0 = v times the experiment duration (10 km if no stop time is given)"><Real unit="m" start="0" min="0" max="1e6"/></ScalarVariable>
+    <!-- 24 --><ScalarVariable name="roadHarmonics" valueReference="23" causality="parameter" variability="fixed" description="Number of harmonics N of the superposition (eq. 10), one per equal band of n_min..n_max with jittered frequency; if N exceeds the frequency bins the road length resolves (1/roadPeriod apart), one harmonic per bin; the cost per step does not depend on N"><Integer start="1000000" min="1" max="1000000"/></ScalarVariable>
+    <!-- 25 --><ScalarVariable name="roadLength" valueReference="24" causality="parameter" variability="fixed" description="Length of road that must not repeat; 0 = v times the experiment duration (10 km if no stop time is given); the grid is at least 2 roadHarmonics / (n_max - n_min) long"><Real unit="m" start="0" min="0" max="1e6"/></ScalarVariable>
     <!-- 26 --><ScalarVariable name="evaluationStart" valueReference="25" causality="parameter" variability="fixed" description="Start of the evaluation window of a_wb, DLC and the other statistics, counted from the start time (the default excludes the start-up transient of the 0.4 Hz high-pass)"><Real unit="s" start="10" min="0"/></ScalarVariable>
     <!-- 27 --><ScalarVariable name="p_static" valueReference="26" causality="calculatedParameter" variability="fixed" initial="calculated" description="Gauge bag pressure at design height in use (p_0, or m_s g / A_0 with levelling)"><Real unit="Pa"/></ScalarVariable>
     <!-- 28 --><ScalarVariable name="k_air0" valueReference="27" causality="calculatedParameter" variability="fixed" initial="calculated" description="Air-spring stiffness at design height, eq. 8"><Real unit="N/m"/></ScalarVariable>
@@ -132,57 +132,57 @@
     <!-- 31 --><ScalarVariable name="F_s" valueReference="30" causality="calculatedParameter" variability="fixed" initial="calculated" description="Static tyre load (m_s + m_u) g, the denominator of DLC (eq. 12)"><Real unit="N"/></ScalarVariable>
     <!-- 32 --><ScalarVariable name="roadRmsTheory" valueReference="31" causality="calculatedParameter" variability="fixed" initial="calculated" description="r.m.s. road elevation of the ISO 8608 class over n_min..n_max: sqrt(Gd(n0) n0^2 (1/n_min - 1/n_max))"><Real unit="m"/></ScalarVariable>
     <!-- 33 --><ScalarVariable name="roadMemoryBytes" valueReference="32" causality="calculatedParameter" variability="fixed" initial="calculated" description="Memory held by the internal road grid of this instance"><Integer/></ScalarVariable>
-    <!-- 34 --><ScalarVariable name="q_in" valueReference="33" causality="input" variability="continuous" description="Road elevation under the tyre (roadSource = External), held over a communication step"><Real unit="m" start="0"/></ScalarVariable>
-    <!-- 35 --><ScalarVariable name="dq_in" valueReference="34" causality="input" variability="continuous" description="Rate of the road elevation under the tyre (roadSource = External), held over a communication step"><Real unit="m/s" start="0"/></ScalarVariable>
-    <!-- 36 --><ScalarVariable name="z_s" valueReference="35" causality="output" variability="continuous" description="Body (sprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
-    <!-- 37 --><ScalarVariable name="z_u" valueReference="36" causality="output" variability="continuous" description="Axle (unsprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
-    <!-- 38 --><ScalarVariable name="vz_s" valueReference="37" causality="output" variability="continuous" description="Body vertical velocity"><Real unit="m/s"/></ScalarVariable>
-    <!-- 39 --><ScalarVariable name="vz_u" valueReference="38" causality="output" variability="continuous" description="Axle vertical velocity"><Real unit="m/s"/></ScalarVariable>
-    <!-- 40 --><ScalarVariable name="a_s" valueReference="39" causality="output" variability="continuous" description="Body vertical acceleration (eq. 2)"><Real unit="m/s2"/></ScalarVariable>
-    <!-- 41 --><ScalarVariable name="a_u" valueReference="40" causality="output" variability="continuous" description="Axle vertical acceleration (eq. 1)"><Real unit="m/s2"/></ScalarVariable>
-    <!-- 42 --><ScalarVariable name="z_susp" valueReference="41" causality="output" variability="continuous" description="Suspension stroke z_s - z_u, extension positive"><Real unit="m"/></ScalarVariable>
-    <!-- 43 --><ScalarVariable name="V_e" valueReference="42" causality="output" variability="continuous" description="Effective air-bag volume V_0 + alpha z_susp"><Real unit="m3"/></ScalarVariable>
-    <!-- 44 --><ScalarVariable name="p_e" valueReference="43" causality="output" variability="continuous" description="Absolute air-bag pressure"><Real unit="Pa"/></ScalarVariable>
-    <!-- 45 --><ScalarVariable name="k_air" valueReference="44" causality="output" variability="continuous" description="Current air-spring stiffness, eq. 7"><Real unit="N/m"/></ScalarVariable>
-    <!-- 46 --><ScalarVariable name="F_air" valueReference="45" causality="output" variability="continuous" description="Total air-spring force (p_e - p_a) A_e pushing body and axle apart"><Real unit="N"/></ScalarVariable>
-    <!-- 47 --><ScalarVariable name="F_t" valueReference="46" causality="output" variability="continuous" description="Dynamic tyre force: total tyre force minus the static load F_s (compression positive)"><Real unit="N"/></ScalarVariable>
-    <!-- 48 --><ScalarVariable name="contact" valueReference="47" causality="output" variability="discrete" description="True while the tyre touches the road"><Boolean/></ScalarVariable>
-    <!-- 49 --><ScalarVariable name="q" valueReference="48" causality="output" variability="continuous" description="Road elevation under the tyre"><Real unit="m"/></ScalarVariable>
-    <!-- 50 --><ScalarVariable name="dq" valueReference="49" causality="output" variability="continuous" description="Rate of the road elevation under the tyre, v dq/dx"><Real unit="m/s"/></ScalarVariable>
-    <!-- 51 --><ScalarVariable name="x" valueReference="50" causality="output" variability="continuous" description="Distance travelled, v (t - startTime)"><Real unit="m"/></ScalarVariable>
-    <!-- 52 --><ScalarVariable name="a_w" valueReference="51" causality="output" variability="continuous" description="Body acceleration weighted by ISO 2631-1 Wk (Annex A filter)"><Real unit="m/s2"/></ScalarVariable>
-    <!-- 53 --><ScalarVariable name="a_wb" valueReference="52" causality="output" variability="continuous" description="r.m.s. of a_w over the evaluation window, eq. 11"><Real unit="m/s2"/></ScalarVariable>
-    <!-- 54 --><ScalarVariable name="DLC" valueReference="53" causality="output" variability="continuous" description="Dynamic load coefficient F_t_rms / F_s, eq. 12"><Real unit="1"/></ScalarVariable>
-    <!-- 55 --><ScalarVariable name="F_t_rms" valueReference="54" causality="output" variability="continuous" description="r.m.s. of the dynamic tyre force over the evaluation window"><Real unit="N"/></ScalarVariable>
-    <!-- 56 --><ScalarVariable name="comfortLevel" valueReference="55" causality="output" variability="discrete" description="ISO 2631-1 Annex C comfort reaction for the current a_wb"><Enumeration declaredType="ComfortLevel"/></ScalarVariable>
-    <!-- 57 --><ScalarVariable name="VDV" valueReference="56" causality="output" variability="continuous" description="Vibration dose value (integral of a_w^4 dt)^(1/4) over the window, ISO 2631-1 6.3.2"><Real unit="m/s1.75"/></ScalarVariable>
-    <!-- 58 --><ScalarVariable name="MTVV" valueReference="57" causality="output" variability="continuous" description="Maximum transient vibration value: largest 1 s running r.m.s. of a_w in the window, ISO 2631-1 6.3.1"><Real unit="m/s2"/></ScalarVariable>
-    <!-- 59 --><ScalarVariable name="crestFactor" valueReference="58" causality="output" variability="continuous" description="Peak |a_w| over a_wb in the window, ISO 2631-1 6.2.1"><Real unit="1"/></ScalarVariable>
-    <!-- 60 --><ScalarVariable name="z_susp_rms" valueReference="59" causality="output" variability="continuous" description="r.m.s. suspension stroke (working space) over the window"><Real unit="m"/></ScalarVariable>
-    <!-- 61 --><ScalarVariable name="liftOffFraction" valueReference="60" causality="output" variability="continuous" description="Share of the window during which the tyre was off the road"><Real unit="1"/></ScalarVariable>
-    <!-- 62 --><ScalarVariable name="evaluationTime" valueReference="61" causality="output" variability="continuous" description="Length of the evaluation window so far"><Real unit="s"/></ScalarVariable>
+    <!-- 34 --><ScalarVariable name="roadPeriod" valueReference="62" causality="calculatedParameter" variability="fixed" initial="calculated" description="Distance after which the internal road repeats: the length of its grid, at least the requested road length"><Real unit="m"/></ScalarVariable>
+    <!-- 35 --><ScalarVariable name="q_in" valueReference="33" causality="input" variability="continuous" description="Road elevation under the tyre (roadSource = External), held over a communication step"><Real unit="m" start="0"/></ScalarVariable>
+    <!-- 36 --><ScalarVariable name="dq_in" valueReference="34" causality="input" variability="continuous" description="Rate of the road elevation under the tyre (roadSource = External), held over a communication step"><Real unit="m/s" start="0"/></ScalarVariable>
+    <!-- 37 --><ScalarVariable name="z_s" valueReference="35" causality="output" variability="continuous" description="Body (sprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
+    <!-- 38 --><ScalarVariable name="z_u" valueReference="36" causality="output" variability="continuous" description="Axle (unsprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
+    <!-- 39 --><ScalarVariable name="vz_s" valueReference="37" causality="output" variability="continuous" description="Body vertical velocity"><Real unit="m/s"/></ScalarVariable>
+    <!-- 40 --><ScalarVariable name="vz_u" valueReference="38" causality="output" variability="continuous" description="Axle vertical velocity"><Real unit="m/s"/></ScalarVariable>
+    <!-- 41 --><ScalarVariable name="a_s" valueReference="39" causality="output" variability="continuous" description="Body vertical acceleration (eq. 2)"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 42 --><ScalarVariable name="a_u" valueReference="40" causality="output" variability="continuous" description="Axle vertical acceleration (eq. 1)"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 43 --><ScalarVariable name="z_susp" valueReference="41" causality="output" variability="continuous" description="Suspension stroke z_s - z_u, extension positive"><Real unit="m"/></ScalarVariable>
+    <!-- 44 --><ScalarVariable name="V_e" valueReference="42" causality="output" variability="continuous" description="Effective air-bag volume V_0 + alpha z_susp"><Real unit="m3"/></ScalarVariable>
+    <!-- 45 --><ScalarVariable name="p_e" valueReference="43" causality="output" variability="continuous" description="Absolute air-bag pressure"><Real unit="Pa"/></ScalarVariable>
+    <!-- 46 --><ScalarVariable name="k_air" valueReference="44" causality="output" variability="continuous" description="Current air-spring stiffness, eq. 7"><Real unit="N/m"/></ScalarVariable>
+    <!-- 47 --><ScalarVariable name="F_air" valueReference="45" causality="output" variability="continuous" description="Total air-spring force (p_e - p_a) A_e pushing body and axle apart"><Real unit="N"/></ScalarVariable>
+    <!-- 48 --><ScalarVariable name="F_t" valueReference="46" causality="output" variability="continuous" description="Dynamic tyre force: total tyre force minus the static load F_s (compression positive)"><Real unit="N"/></ScalarVariable>
+    <!-- 49 --><ScalarVariable name="contact" valueReference="47" causality="output" variability="discrete" description="True while the tyre touches the road"><Boolean/></ScalarVariable>
+    <!-- 50 --><ScalarVariable name="q" valueReference="48" causality="output" variability="continuous" description="Road elevation under the tyre"><Real unit="m"/></ScalarVariable>
+    <!-- 51 --><ScalarVariable name="dq" valueReference="49" causality="output" variability="continuous" description="Rate of the road elevation under the tyre, v dq/dx"><Real unit="m/s"/></ScalarVariable>
+    <!-- 52 --><ScalarVariable name="x" valueReference="50" causality="output" variability="continuous" description="Distance travelled, v (t - startTime)"><Real unit="m"/></ScalarVariable>
+    <!-- 53 --><ScalarVariable name="a_w" valueReference="51" causality="output" variability="continuous" description="Body acceleration weighted by ISO 2631-1 Wk (Annex A filter)"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 54 --><ScalarVariable name="a_wb" valueReference="52" causality="output" variability="continuous" description="r.m.s. of a_w over the evaluation window, eq. 11"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 55 --><ScalarVariable name="DLC" valueReference="53" causality="output" variability="continuous" description="Dynamic load coefficient F_t_rms / F_s, eq. 12"><Real unit="1"/></ScalarVariable>
+    <!-- 56 --><ScalarVariable name="F_t_rms" valueReference="54" causality="output" variability="continuous" description="r.m.s. of the dynamic tyre force over the evaluation window"><Real unit="N"/></ScalarVariable>
+    <!-- 57 --><ScalarVariable name="comfortLevel" valueReference="55" causality="output" variability="discrete" description="ISO 2631-1 Annex C comfort reaction for the current a_wb"><Enumeration declaredType="ComfortLevel"/></ScalarVariable>
+    <!-- 58 --><ScalarVariable name="VDV" valueReference="56" causality="output" variability="continuous" description="Vibration dose value (integral of a_w^4 dt)^(1/4) over the window, ISO 2631-1 6.3.2"><Real unit="m/s1.75"/></ScalarVariable>
+    <!-- 59 --><ScalarVariable name="MTVV" valueReference="57" causality="output" variability="continuous" description="Maximum transient vibration value: largest 1 s running r.m.s. of a_w in the window, ISO 2631-1 6.3.1"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 60 --><ScalarVariable name="crestFactor" valueReference="58" causality="output" variability="continuous" description="Peak |a_w| over a_wb in the window, ISO 2631-1 6.2.1"><Real unit="1"/></ScalarVariable>
+    <!-- 61 --><ScalarVariable name="z_susp_rms" valueReference="59" causality="output" variability="continuous" description="r.m.s. suspension stroke (working space) over the window"><Real unit="m"/></ScalarVariable>
+    <!-- 62 --><ScalarVariable name="liftOffFraction" valueReference="60" causality="output" variability="continuous" description="Share of the window during which the tyre was off the road"><Real unit="1"/></ScalarVariable>
+    <!-- 63 --><ScalarVariable name="evaluationTime" valueReference="61" causality="output" variability="continuous" description="Length of the evaluation window so far"><Real unit="s"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
     <!-- dependencies list the inputs an output depends on directly within a communication point
          (roadSource = External); "" means only through the internal states. -->
     <Outputs>
-      <Unknown index="36" dependencies=""/>
       <Unknown index="37" dependencies=""/>
       <Unknown index="38" dependencies=""/>
       <Unknown index="39" dependencies=""/>
       <Unknown index="40" dependencies=""/>
-      <Unknown index="41" dependencies="34 35"/>
-      <Unknown index="42" dependencies=""/>
+      <Unknown index="41" dependencies=""/>
+      <Unknown index="42" dependencies="35 36"/>
       <Unknown index="43" dependencies=""/>
       <Unknown index="44" dependencies=""/>
       <Unknown index="45" dependencies=""/>
       <Unknown index="46" dependencies=""/>
-      <Unknown index="47" dependencies="34 35"/>
-      <Unknown index="48" dependencies="34 35"/>
-      <Unknown index="49" dependencies="34"/>
+      <Unknown index="47" dependencies=""/>
+      <Unknown index="48" dependencies="35 36"/>
+      <Unknown index="49" dependencies="35 36"/>
       <Unknown index="50" dependencies="35"/>
-      <Unknown index="51" dependencies=""/>
+      <Unknown index="51" dependencies="36"/>
       <Unknown index="52" dependencies=""/>
       <Unknown index="53" dependencies=""/>
       <Unknown index="54" dependencies=""/>
@@ -194,6 +194,7 @@
       <Unknown index="60" dependencies=""/>
       <Unknown index="61" dependencies=""/>
       <Unknown index="62" dependencies=""/>
+      <Unknown index="63" dependencies=""/>
     </Outputs>
     <!-- Every output and calculated parameter is computed at initialization; with no
          dependencies attribute each depends on all knowns (parameters and inputs). -->
@@ -205,7 +206,7 @@
       <Unknown index="31"/>
       <Unknown index="32"/>
       <Unknown index="33"/>
-      <Unknown index="36"/>
+      <Unknown index="34"/>
       <Unknown index="37"/>
       <Unknown index="38"/>
       <Unknown index="39"/>
@@ -232,6 +233,7 @@
       <Unknown index="60"/>
       <Unknown index="61"/>
       <Unknown index="62"/>
+      <Unknown index="63"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -389,7 +389,7 @@ impl Model {
                 notes.push(format!(
                     "road: class {}, {} harmonics, {} nodes at {:.4} m, length {:.0} m, {} bytes",
                     p.roadClass.name(),
-                    p.roadHarmonics,
+                    profile.harmonics,
                     profile.nodes(),
                     profile.spacing(),
                     profile.length(),
@@ -417,6 +417,10 @@ impl Model {
         calc.f_wheel = f_wheel;
         calc.F_s = static_load;
         calc.roadRmsTheory = road::band_variance(gd_n0, p.n_min, p.n_max).sqrt();
+        calc.roadPeriod = match &road {
+            RoadInput::Internal { profile, .. } => profile.length(),
+            RoadInput::External => 0.0,
+        };
         calc.roadMemoryBytes = match &road {
             RoadInput::Internal { profile, .. } => {
                 i32::try_from(profile.memory_bytes()).unwrap_or(i32::MAX)
@@ -487,8 +491,14 @@ impl Model {
             };
             let hits_boundary = boundary <= t_next + eps;
             if hits_boundary {
-                t_next = boundary;
-                step = boundary - t;
+                // A boundary within rounding of the communication point is the point itself,
+                // so the FMU's clock stays the importer's.
+                t_next = if (t_end - boundary).abs() <= eps {
+                    t_end
+                } else {
+                    boundary
+                };
+                step = t_next - t;
             }
             let y0 = self.sim.y;
             let discard = |e: AirSpringError| ModelError::Discard {

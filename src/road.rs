@@ -12,13 +12,21 @@
 //! `sigma^2 = Gd(n0) n0^2 (1/n_min - 1/n_max)` for any N). Amplitudes are deterministic, not
 //! Rayleigh-distributed: the one-sided PSD of the profile is Gd(n) and nothing else.
 //!
+//! A road of length L resolves frequencies 1/L apart; when N is at least the number of such
+//! bins in the band (the default), every bin carries one harmonic with the variance of its own
+//! bin: the finest superposition the road allows, whose power in any band (e.g. a one-third
+//! octave) is the integral of Gd over it up to one bin. Fewer harmonics leave each one's power
+//! lumped at a random frequency of its band, which is coarser at long wavelengths.
+//!
 //! Cost: the sum is evaluated once, at initialization, at the nodes of a uniform distance grid by
 //! an inverse FFT (each harmonic's jittered frequency is a random FFT bin `j/L` inside its band,
 //! L the road length, so the nodes carry the exact sum of those sines), together with its exact spectral derivative
 //! `dq/dx`. Between nodes the profile is the cubic Hermite interpolant of (q, dq/dx), whose
 //! derivative is used for `dq/dt = v dq/dx`: per step the road costs one interpolation, whatever N.
 //! The grid spacing is `1/(8 n_max)`, which keeps the interpolation error of the shortest
-//! wavelength below 0.1 %. Memory is 16 bytes per node; beyond `MAX_NODES` the road repeats.
+//! wavelength below 0.1 %. The grid is at least as long as the drive and as `2 N / (n_max - n_min)`
+//! (two FFT bins per harmonic band). Memory is 8 bytes per node (f32 q and dq/dx); beyond
+//! `MAX_NODES` the road repeats.
 //!
 //! Determinism: phases and jitter come from ChaCha8 seeded with `roadSeed` (a specified stream),
 //! the FFT is rustfft's scalar planner (no run-time choice of SIMD kernels), so one seed gives the
@@ -39,8 +47,12 @@ pub const N0: f64 = 0.1;
 pub const NODES_PER_SHORTEST_WAVELENGTH: f64 = 8.0;
 /// Smallest FFT size (keeps very short roads well resolved).
 pub const MIN_NODES: usize = 1 << 12;
-/// Largest FFT size: 2^21 nodes = 32 MiB; a longer drive sees the road repeat.
-pub const MAX_NODES: usize = 1 << 21;
+/// Largest grid grown for frequency resolution alone (2^18 nodes = 2 MiB, 11.6 km at the
+/// default n_max); a longer drive still gets a longer grid, up to `MAX_NODES`.
+pub const RESOLUTION_NODES: usize = 1 << 18;
+/// Largest FFT size: 2^22 nodes = 32 MiB (185 km at the default n_max); a longer drive sees
+/// the road repeat.
+pub const MAX_NODES: usize = 1 << 22;
 
 /// Gd(n0) of ISO 8608 class `index` (0 = A ... 7 = H), geometric mean, m3.
 pub fn class_gd_n0(index: usize) -> f64 {
@@ -96,10 +108,13 @@ impl fmt::Display for RoadError {
 pub struct RoadProfile {
     dx: f64,
     length: f64,
-    elevation: Vec<f64>,
-    slope: Vec<f64>,
+    // f32 nodes: 1e-7 relative rounding is far below any road measurement, and halves memory.
+    elevation: Vec<f32>,
+    slope: Vec<f32>,
     /// True if the requested length did not fit in `MAX_NODES`: the road repeats earlier.
     pub truncated: bool,
+    /// Harmonics actually superposed (N, or the number of FFT bins in the band if fewer).
+    pub harmonics: usize,
 }
 
 impl RoadProfile {
@@ -117,36 +132,64 @@ impl RoadProfile {
             return Err(RoadError::NoHarmonics);
         }
         let dx = 1.0 / (NODES_PER_SHORTEST_WAVELENGTH * spec.n_max);
-        let wanted = (spec.length / dx).ceil() as usize;
+        // The grid covers the drive and, up to RESOLUTION_NODES, two FFT bins per harmonic band
+        // (L >= 2 N / (n_max - n_min)), so that the jitter is real and no two harmonics share a bin.
+        let resolvable = (2.0 * spec.harmonics as f64 / (spec.n_max - spec.n_min))
+            .min(RESOLUTION_NODES as f64 * dx);
+        let wanted = (spec.length.max(resolvable) / dx).ceil() as usize;
         let nodes = wanted
             .max(MIN_NODES)
             .checked_next_power_of_two()
             .unwrap_or(MAX_NODES)
             .min(MAX_NODES);
-        let truncated = wanted > nodes;
+        let truncated = (spec.length / dx).ceil() as usize > nodes;
         let length = nodes as f64 * dx;
 
-        // Spectrum: each harmonic's complex amplitude A e^{i phi} in the bin nearest n_k.
+        // Spectrum: each harmonic's complex amplitude A e^{i phi} in its FFT bin j (n = j / L).
         let mut spectrum = vec![Complex::new(0.0, 0.0); nodes];
         let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-        let band = (spec.n_max - spec.n_min) / spec.harmonics as f64;
-        let highest_bin = nodes / 2 - 1;
-        for k in 0..spec.harmonics {
-            let lo = spec.n_min + k as f64 * band;
-            let hi = lo + band;
-            let jitter: f64 = rng.random();
-            let phase = 2.0 * PI * rng.random::<f64>();
-            let amplitude = (2.0 * band_variance(spec.gd_n0, lo, hi)).sqrt();
-            // The jittered frequency on the FFT grid, kept inside the band's own bins so that
-            // two harmonics never share a bin (their powers would not add).
-            let (first, end) = ((lo * length).ceil(), (hi * length).ceil());
-            let bin = if end > first {
-                first + (jitter * (end - first)).floor().min(end - first - 1.0)
-            } else {
-                ((lo + jitter * band) * length).round()
-            };
-            let bin = (bin as usize).clamp(1, highest_bin);
-            spectrum[bin] += Complex::from_polar(amplitude, phase);
+        let highest_bin = (nodes / 2 - 1) as f64;
+        let first_bin = (spec.n_min * length).ceil().max(1.0);
+        let end_bin = (spec.n_max * length).ceil().min(highest_bin + 1.0);
+        let bins = (end_bin - first_bin).max(0.0) as usize;
+        let harmonics;
+        if spec.harmonics >= bins {
+            // Dense: as many harmonics as the grid resolves, one per bin, each with the variance
+            // of the PSD over its bin [j - 1/2, j + 1/2] / L (clipped to the band). The profile
+            // repeats only after L >= the drive.
+            harmonics = bins;
+            for b in 0..bins {
+                let j = first_bin + b as f64;
+                let lo = ((j - 0.5) / length).max(spec.n_min);
+                let hi = ((j + 0.5) / length).min(spec.n_max);
+                let lo = if b == 0 { spec.n_min } else { lo };
+                let hi = if b + 1 == bins { spec.n_max } else { hi };
+                let phase = 2.0 * PI * rng.random::<f64>();
+                let amplitude = (2.0 * band_variance(spec.gd_n0, lo, hi)).sqrt();
+                spectrum[j as usize] += Complex::from_polar(amplitude, phase);
+            }
+        } else {
+            // Sparse: N equal bands; each harmonic at a random bin inside its band (the jitter)
+            // with the band's variance.
+            harmonics = spec.harmonics;
+            let band = (spec.n_max - spec.n_min) / spec.harmonics as f64;
+            for k in 0..spec.harmonics {
+                let lo = spec.n_min + k as f64 * band;
+                let hi = lo + band;
+                let jitter: f64 = rng.random();
+                let phase = 2.0 * PI * rng.random::<f64>();
+                let amplitude = (2.0 * band_variance(spec.gd_n0, lo, hi)).sqrt();
+                // Kept inside the band's own bins so that two harmonics never share a bin
+                // (their powers would not add).
+                let (first, end) = ((lo * length).ceil(), (hi * length).ceil());
+                let bin = if end > first {
+                    first + (jitter * (end - first)).floor().min(end - first - 1.0)
+                } else {
+                    ((lo + jitter * band) * length).round()
+                };
+                let bin = bin.clamp(1.0, highest_bin) as usize;
+                spectrum[bin] += Complex::from_polar(amplitude, phase);
+            }
         }
         // dq/dx has spectrum X_j * 2 pi i n_j.
         let mut derivative: Vec<Complex<f64>> = spectrum
@@ -161,9 +204,10 @@ impl RoadProfile {
         Ok(RoadProfile {
             dx,
             length,
-            elevation: spectrum.iter().map(|c| c.im).collect(),
-            slope: derivative.iter().map(|c| c.im).collect(),
+            elevation: spectrum.iter().map(|c| c.im as f32).collect(),
+            slope: derivative.iter().map(|c| c.im as f32).collect(),
             truncated,
+            harmonics,
         })
     }
 
@@ -176,8 +220,11 @@ impl RoadProfile {
         let t = position - cell;
         let i = (cell as usize).min(nodes - 1);
         let j = if i + 1 == nodes { 0 } else { i + 1 };
-        let (q0, q1) = (self.elevation[i], self.elevation[j]);
-        let (m0, m1) = (self.slope[i] * self.dx, self.slope[j] * self.dx);
+        let (q0, q1) = (f64::from(self.elevation[i]), f64::from(self.elevation[j]));
+        let (m0, m1) = (
+            f64::from(self.slope[i]) * self.dx,
+            f64::from(self.slope[j]) * self.dx,
+        );
         // Cubic Hermite basis on [0, 1] and its derivative.
         let t2 = t * t;
         let t3 = t2 * t;
@@ -207,7 +254,7 @@ impl RoadProfile {
     /// Heap and inline memory of this profile, bytes.
     pub fn memory_bytes(&self) -> usize {
         std::mem::size_of::<Self>()
-            + (self.elevation.capacity() + self.slope.capacity()) * std::mem::size_of::<f64>()
+            + (self.elevation.capacity() + self.slope.capacity()) * std::mem::size_of::<f32>()
     }
 }
 
@@ -241,14 +288,30 @@ mod tests {
 
     #[test]
     fn rms_of_the_nodes_is_the_band_variance() {
-        let road = RoadProfile::generate(&spec(1, 7)).unwrap();
+        for harmonics in [10_000, 1_000_000] {
+            let road = RoadProfile::generate(&RoadSpec {
+                harmonics,
+                ..spec(1, 7)
+            })
+            .unwrap();
+            assert!(road.harmonics <= harmonics && road.harmonics >= 10_000);
+            check_variance(&road);
+        }
+    }
+
+    fn check_variance(road: &RoadProfile) {
         let n = road.nodes() as f64;
-        let var: f64 = road.elevation.iter().map(|q| q * q).sum::<f64>() / n;
-        let mean: f64 = road.elevation.iter().sum::<f64>() / n;
+        let var: f64 = road
+            .elevation
+            .iter()
+            .map(|&q| f64::from(q) * f64::from(q))
+            .sum::<f64>()
+            / n;
+        let mean: f64 = road.elevation.iter().map(|&q| f64::from(q)).sum::<f64>() / n;
         let expected = band_variance(class_gd_n0(1), 0.011, 2.83);
         // Over the whole period the harmonics are orthogonal: the sum of A^2/2 is exact.
-        assert!((var / expected - 1.0).abs() < 1e-9, "{var} vs {expected}");
-        assert!(mean.abs() < 1e-12);
+        assert!((var / expected - 1.0).abs() < 1e-6, "{var} vs {expected}");
+        assert!(mean.abs() < 1e-9);
     }
 
     #[test]
@@ -315,10 +378,15 @@ mod tests {
     fn each_class_doubles_the_rms() {
         let rms = |class| {
             let r = RoadProfile::generate(&spec(class, 5)).unwrap();
-            (r.elevation.iter().map(|q| q * q).sum::<f64>() / r.nodes() as f64).sqrt()
+            (r.elevation
+                .iter()
+                .map(|&q| f64::from(q) * f64::from(q))
+                .sum::<f64>()
+                / r.nodes() as f64)
+                .sqrt()
         };
         for class in 0..7 {
-            assert!((rms(class + 1) / rms(class) - 2.0).abs() < 1e-9);
+            assert!((rms(class + 1) / rms(class) - 2.0).abs() < 1e-6);
         }
     }
 

@@ -118,7 +118,9 @@ pub fn log_without_instance(
 /// Whether messages of `status` go out even with debug logging off: a Discard, Error or Fatal
 /// return must come with the reason, or the importer cannot tell the user what went wrong.
 pub fn always_reported(status: fmi2Status) -> bool {
-    status == fmi2Status_fmi2Discard || status == fmi2Status_fmi2Error || status == fmi2Status_fmi2Fatal
+    status == fmi2Status_fmi2Discard
+        || status == fmi2Status_fmi2Error
+        || status == fmi2Status_fmi2Fatal
 }
 
 #[cfg(test)]
