@@ -266,3 +266,10 @@ def test_air_spring_collapse_is_a_discard(slave):
     assert e.value.status == 2  # fmi2Discard
     assert "air-spring volume collapsed" in s.log.text()
     assert s.get("V_e") > 0.0 and np.isfinite(s.get("a_s"))
+
+
+def test_readme_variable_table_is_current():
+    import variables_table  # scripts/ is on sys.path (conftest)
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    assert variables_table.table() in readme
