@@ -577,6 +577,50 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
         writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
     }
     writeln!(o, "        _ => false }} }}").unwrap();
+    // Restorers for FMU-state deserialization: every variable, whatever its causality.
+    writeln!(
+        o,
+        "    /// Writes any Real variable (for restoring a serialized FMU state)."
+    )
+    .unwrap();
+    writeln!(o, "    pub fn restore_real(&mut self, value_reference: u32, value: f64) -> bool {{ match value_reference {{").unwrap();
+    for v in vars.iter().filter(|v| v.type_name == "Real") {
+        writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
+    }
+    writeln!(o, "        _ => false }} }}").unwrap();
+    writeln!(o, "    /// Writes any Integer/Enumeration variable; `Err(())` for a value that is no enumeration item.").unwrap();
+    writeln!(o, "    #[allow(clippy::result_unit_err)]").unwrap();
+    writeln!(o, "    pub fn restore_integer(&mut self, value_reference: u32, value: i32) -> Result<bool, ()> {{ match value_reference {{").unwrap();
+    for v in vars
+        .iter()
+        .filter(|v| v.type_name == "Integer" || v.type_name == "Enumeration")
+    {
+        if v.type_name == "Enumeration" {
+            let t = v.declared_type.as_ref().expect("declared type");
+            writeln!(
+                o,
+                "        {} => {{ {} = {t}::from_i32(value).ok_or(())?; Ok(true) }}",
+                v.vr,
+                field_of(v)
+            )
+            .unwrap();
+        } else {
+            writeln!(
+                o,
+                "        {} => {{ {} = value; Ok(true) }}",
+                v.vr,
+                field_of(v)
+            )
+            .unwrap();
+        }
+    }
+    writeln!(o, "        _ => Ok(false) }} }}").unwrap();
+    writeln!(o, "    /// Writes any Boolean variable.").unwrap();
+    writeln!(o, "    pub fn restore_boolean(&mut self, value_reference: u32, value: bool) -> bool {{ match value_reference {{").unwrap();
+    for v in vars.iter().filter(|v| v.type_name == "Boolean") {
+        writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
+    }
+    writeln!(o, "        _ => false }} }}").unwrap();
     writeln!(o, "}}").unwrap();
     o
 }

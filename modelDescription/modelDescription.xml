@@ -22,13 +22,13 @@
     modelIdentifier="QuarterCarAirSuspension"
     needsExecutionTool="false"
     canHandleVariableCommunicationStepSize="true"
-    canInterpolateInputs="false"
+    canInterpolateInputs="true"
     maxOutputDerivativeOrder="0"
     canRunAsynchronuously="false"
     canBeInstantiatedOnlyOncePerProcess="false"
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
-    canSerializeFMUstate="false"
+    canSerializeFMUstate="true"
     providesDirectionalDerivative="false"/>
 
   <UnitDefinitions>
@@ -133,8 +133,8 @@
     <!-- 32 --><ScalarVariable name="roadRmsTheory" valueReference="31" causality="calculatedParameter" variability="fixed" initial="calculated" description="r.m.s. road elevation of the ISO 8608 class over n_min..n_max: sqrt(Gd(n0) n0^2 (1/n_min - 1/n_max))"><Real unit="m"/></ScalarVariable>
     <!-- 33 --><ScalarVariable name="roadMemoryBytes" valueReference="32" causality="calculatedParameter" variability="fixed" initial="calculated" description="Memory held by the internal road grid of this instance"><Integer/></ScalarVariable>
     <!-- 34 --><ScalarVariable name="roadPeriod" valueReference="62" causality="calculatedParameter" variability="fixed" initial="calculated" description="Distance after which the internal road repeats: the length of its grid, at least the requested road length"><Real unit="m"/></ScalarVariable>
-    <!-- 35 --><ScalarVariable name="q_in" valueReference="33" causality="input" variability="continuous" description="Road elevation under the tyre (roadSource = External), held over a communication step"><Real unit="m" start="0"/></ScalarVariable>
-    <!-- 36 --><ScalarVariable name="dq_in" valueReference="34" causality="input" variability="continuous" description="Rate of the road elevation under the tyre (roadSource = External), held over a communication step"><Real unit="m/s" start="0"/></ScalarVariable>
+    <!-- 35 --><ScalarVariable name="q_in" valueReference="33" causality="input" variability="continuous" description="Road elevation under the tyre (roadSource = External); held over a communication step, or extrapolated with the derivatives set by fmi2SetRealInputDerivatives (orders 1, 2)"><Real unit="m" start="0"/></ScalarVariable>
+    <!-- 36 --><ScalarVariable name="dq_in" valueReference="34" causality="input" variability="continuous" description="Rate of the road elevation under the tyre (roadSource = External); held over a communication step, or extrapolated with its derivatives"><Real unit="m/s" start="0"/></ScalarVariable>
     <!-- 37 --><ScalarVariable name="z_s" valueReference="35" causality="output" variability="continuous" description="Body (sprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
     <!-- 38 --><ScalarVariable name="z_u" valueReference="36" causality="output" variability="continuous" description="Axle (unsprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
     <!-- 39 --><ScalarVariable name="vz_s" valueReference="37" causality="output" variability="continuous" description="Body vertical velocity"><Real unit="m/s"/></ScalarVariable>

@@ -200,6 +200,20 @@ impl RunningRms {
     pub fn completed_bins(&self) -> u64 {
         self.completed
     }
+
+    /// The ring, the closed-bin count, the open bin and the maximum (for FMU states).
+    pub fn parts(&self) -> (&[f64; MTVV_BINS], u64, f64, f64) {
+        (&self.bins, self.completed, self.current, self.maximum)
+    }
+
+    pub fn from_parts(bins: [f64; MTVV_BINS], completed: u64, current: f64, maximum: f64) -> Self {
+        RunningRms {
+            bins,
+            completed,
+            current,
+            maximum,
+        }
+    }
 }
 
 #[cfg(test)]

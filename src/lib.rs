@@ -13,3 +13,4 @@ pub mod model;
 pub mod model_description;
 pub mod physics;
 pub mod road;
+pub mod state_format;

@@ -16,13 +16,14 @@ use std::sync::Arc;
 
 use nalgebra::SVector;
 
-use crate::comfort::{self, MTVV_BIN, RunningRms, WK_STATES, WkFilter};
-use crate::model_description::{AirSpringModel, Inputs, RoadSource, Variables};
+use crate::comfort::{self, MTVV_BIN, MTVV_BINS, RunningRms, WK_STATES, WkFilter};
+use crate::model_description::{AirSpringModel, BaseType, RoadSource, VARIABLES, Variables, vr};
 use crate::physics::{
     Accelerations, AirSpring, AirSpringError, AirSpringKind, MechanicalState, QuarterCar,
     RoadPoint, Tyre,
 };
 use crate::road::{self, RoadProfile, RoadSpec};
+use crate::state_format::{Fields, FormatError, Value};
 
 const Z_S: usize = 0;
 const VZ_S: usize = 1;
@@ -97,6 +98,33 @@ struct Config {
     evaluation_start: f64,
 }
 
+/// The external road over one communication step: the inputs at the step's start and their
+/// time derivatives (fmi2SetRealInputDerivatives), extrapolated as a Taylor polynomial.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ExternalRoad {
+    /// Start of the step the polynomial is anchored at, s.
+    pub t0: f64,
+    /// q_in and its first and second time derivatives.
+    pub q: [f64; 3],
+    /// dq_in and its first and second time derivatives.
+    pub dq: [f64; 3],
+}
+
+impl ExternalRoad {
+    #[inline]
+    fn at(&self, t: f64) -> RoadPoint {
+        let tau = t - self.t0;
+        let poly = |c: &[f64; 3]| c[0] + tau * (c[1] + 0.5 * tau * c[2]);
+        RoadPoint {
+            q: poly(&self.q),
+            dq: poly(&self.dq),
+        }
+    }
+}
+
+/// Highest input derivative order fmi2SetRealInputDerivatives accepts.
+pub const MAX_INPUT_DERIVATIVE_ORDER: i32 = 2;
+
 /// What one right-hand-side evaluation gives besides the derivatives.
 #[derive(Clone, Copy, Debug)]
 struct Instant {
@@ -107,7 +135,7 @@ struct Instant {
 
 impl Config {
     #[inline]
-    fn road_at(&self, t: f64, inputs: &Inputs) -> RoadPoint {
+    fn road_at(&self, t: f64, external: &ExternalRoad) -> RoadPoint {
         match &self.road {
             RoadInput::Internal { profile, speed } => {
                 let (q, slope) = profile.sample(speed * (t - self.start_time));
@@ -116,11 +144,9 @@ impl Config {
                     dq: speed * slope,
                 }
             }
-            // Inputs are held over the communication step (canInterpolateInputs = false).
-            RoadInput::External => RoadPoint {
-                q: inputs.q_in,
-                dq: inputs.dq_in,
-            },
+            // Inputs are held over the communication step, or follow the derivatives the
+            // importer set (canInterpolateInputs = true).
+            RoadInput::External => external.at(t),
         }
     }
 
@@ -131,9 +157,9 @@ impl Config {
         t: f64,
         y: &State,
         in_window: bool,
-        inputs: &Inputs,
+        external: &ExternalRoad,
     ) -> Result<(State, Instant), AirSpringError> {
-        let road = self.road_at(t, inputs);
+        let road = self.road_at(t, external);
         let mech = MechanicalState {
             z_s: y[Z_S],
             vz_s: y[VZ_S],
@@ -178,6 +204,8 @@ struct Simulation {
 #[derive(Clone, Debug)]
 pub struct Model {
     pub variables: Variables,
+    /// First and second time derivatives of q_in and dq_in for the next step (0 = hold).
+    input_derivatives: [[f64; 2]; 2],
     start_time: f64,
     stop_time: Option<f64>,
     config: Option<Config>,
@@ -202,6 +230,7 @@ impl Model {
     pub fn new() -> Self {
         Model {
             variables: Variables::default(),
+            input_derivatives: [[0.0; 2]; 2],
             start_time: 0.0,
             stop_time: None,
             config: None,
@@ -435,7 +464,9 @@ impl Model {
             start_time: self.start_time,
             evaluation_start: self.start_time + p.evaluationStart,
         };
-        let q0 = config.road_at(self.start_time, &self.variables.inputs).q;
+        let q0 = config
+            .road_at(self.start_time, &self.external_road(self.start_time))
+            .q;
         let mut y = State::zeros();
         y[Z_S] = q0;
         y[Z_U] = q0;
@@ -446,34 +477,99 @@ impl Model {
             peak_a_w: 0.0,
             running: RunningRms::default(),
         };
-        self.update_outputs(&config)?;
+        self.update_outputs(&config, &self.external_road(self.start_time))?;
         self.config = Some(config);
         Ok(notes)
     }
 
     /// Advances by `h` seconds from the current time in RK4 substeps.
-    pub fn do_step(&mut self, h: f64) -> Result<(), ModelError> {
+    pub fn do_step(&mut self, h: f64) -> Result<usize, ModelError> {
         self.do_step_to(self.sim.time + h)
     }
 
     /// Advances to `t_end` (the importer's communication point, so that its clock and ours do
-    /// not drift apart by rounding).
-    pub fn do_step_to(&mut self, t_end: f64) -> Result<(), ModelError> {
+    /// not drift apart by rounding). Returns the number of substeps taken.
+    pub fn do_step_to(&mut self, t_end: f64) -> Result<usize, ModelError> {
         let config = self.config.take().ok_or(ModelError::NotInitialized)?;
+        let external = self.external_road(self.sim.time);
         let result = self
-            .integrate(&config, t_end)
-            .and_then(|()| self.update_outputs(&config));
+            .integrate(&config, t_end, &external)
+            .and_then(|substeps| self.update_outputs(&config, &external).map(|()| substeps));
         if result.is_err() {
             // Outputs describe the last valid state.
-            let _ = self.update_outputs(&config);
+            let _ = self.update_outputs(&config, &external);
         }
+        // Input derivatives describe one step; the next one holds unless they are set again.
+        self.input_derivatives = [[0.0; 2]; 2];
         self.config = Some(config);
         result
     }
 
-    fn integrate(&mut self, cfg: &Config, t_end: f64) -> Result<(), ModelError> {
+    /// The external road inputs, with their derivatives, anchored at `t0`.
+    fn external_road(&self, t0: f64) -> ExternalRoad {
+        let [dq_in, ddq_in] = self.input_derivatives;
+        let inputs = &self.variables.inputs;
+        ExternalRoad {
+            t0,
+            q: [inputs.q_in, dq_in[0], dq_in[1]],
+            dq: [inputs.dq_in, ddq_in[0], ddq_in[1]],
+        }
+    }
+
+    /// The input derivatives in force for the next step: [q_in', q_in''], [dq_in', dq_in''].
+    pub fn input_derivatives(&self) -> [[f64; 2]; 2] {
+        self.input_derivatives
+    }
+
+    pub fn restore_input_derivatives(&mut self, derivatives: [[f64; 2]; 2]) {
+        self.input_derivatives = derivatives;
+    }
+
+    /// fmi2SetRealInputDerivatives: the `order`-th time derivative of input `value_reference`
+    /// over the next communication step.
+    pub fn set_input_derivative(
+        &mut self,
+        value_reference: u32,
+        order: i32,
+        value: f64,
+    ) -> Result<(), String> {
+        let input = match value_reference {
+            vr::q_in => 0,
+            vr::dq_in => 1,
+            other => {
+                return Err(format!(
+                    "value reference {other} is not a Real input; the inputs are q_in ({}) and dq_in ({})",
+                    vr::q_in,
+                    vr::dq_in
+                ));
+            }
+        };
+        if !(1..=MAX_INPUT_DERIVATIVE_ORDER).contains(&order) {
+            return Err(format!(
+                "derivative order {order} is not supported: orders 1 to {MAX_INPUT_DERIVATIVE_ORDER} are"
+            ));
+        }
+        if !value.is_finite() {
+            return Err(format!("derivative value {value} is not finite"));
+        }
+        if let Some(slot) = self
+            .input_derivatives
+            .get_mut(input)
+            .and_then(|d| d.get_mut(order as usize - 1))
+        {
+            *slot = value;
+        }
+        Ok(())
+    }
+
+    fn integrate(
+        &mut self,
+        cfg: &Config,
+        t_end: f64,
+        external: &ExternalRoad,
+    ) -> Result<usize, ModelError> {
         let eps = 1e-12 * t_end.abs().max(1.0);
-        let inputs = self.variables.inputs.clone();
+        let mut substeps = 0;
         while t_end - self.sim.time > eps {
             let t = self.sim.time;
             let in_window = t >= cfg.evaluation_start - eps;
@@ -505,13 +601,13 @@ impl Model {
                 message: e.to_string(),
                 last_successful_time: t,
             };
-            let (k1, _) = cfg.rhs(t, &y0, in_window, &inputs).map_err(discard)?;
+            let (k1, _) = cfg.rhs(t, &y0, in_window, external).map_err(discard)?;
             let (k2, _) = cfg
                 .rhs(
                     t + step / 2.0,
                     &(y0 + k1 * (step / 2.0)),
                     in_window,
-                    &inputs,
+                    external,
                 )
                 .map_err(discard)?;
             let (k3, _) = cfg
@@ -519,11 +615,11 @@ impl Model {
                     t + step / 2.0,
                     &(y0 + k2 * (step / 2.0)),
                     in_window,
-                    &inputs,
+                    external,
                 )
                 .map_err(discard)?;
             let (k4, _) = cfg
-                .rhs(t_next, &(y0 + k3 * step), in_window, &inputs)
+                .rhs(t_next, &(y0 + k3 * step), in_window, external)
                 .map_err(discard)?;
             let y1 = y0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (step / 6.0);
             if !y1.iter().all(|v| v.is_finite()) {
@@ -535,7 +631,7 @@ impl Model {
             }
             // The new state must be inside the spring's domain too.
             let (_, now) =
-                cfg.rhs(t_next, &y1, in_window, &inputs)
+                cfg.rhs(t_next, &y1, in_window, external)
                     .map_err(|e| ModelError::Discard {
                         message: e.to_string(),
                         last_successful_time: t,
@@ -550,24 +646,133 @@ impl Model {
                 }
                 self.sim.peak_a_w = self.sim.peak_a_w.max(now.a_w.abs());
             }
+            substeps += 1;
         }
-        Ok(())
+        Ok(substeps)
+    }
+
+    /// Everything that determines the model's future, as named fields of the FMU-state
+    /// format (the configuration, including the road, is rebuilt from the parameters).
+    pub fn state_fields(&self) -> Vec<(String, Value)> {
+        let mut fields = Vec::with_capacity(VARIABLES.len() + 16);
+        for info in VARIABLES {
+            let r = info.value_reference;
+            let value = match info.base_type {
+                BaseType::Real => {
+                    Value::Reals(vec![self.variables.get_real(r).unwrap_or(f64::NAN)])
+                }
+                BaseType::Integer => {
+                    Value::Integers(vec![i64::from(self.variables.get_integer(r).unwrap_or(0))])
+                }
+                BaseType::Boolean => {
+                    Value::Booleans(vec![self.variables.get_boolean(r).unwrap_or(false)])
+                }
+                BaseType::String => continue,
+            };
+            fields.push((format!("var.{}", info.name), value));
+        }
+        let sim = &self.sim;
+        let (bins, completed, current, maximum) = sim.running.parts();
+        let d = self.input_derivatives;
+        let mut push = |name: &str, value: Value| fields.push((name.to_string(), value));
+        push("model.start_time", Value::Reals(vec![self.start_time]));
+        push(
+            "model.stop_time_defined",
+            Value::Booleans(vec![self.stop_time.is_some()]),
+        );
+        push(
+            "model.stop_time",
+            Value::Reals(vec![self.stop_time.unwrap_or(0.0)]),
+        );
+        push(
+            "model.initialized",
+            Value::Booleans(vec![self.config.is_some()]),
+        );
+        push(
+            "model.input_derivatives",
+            Value::Reals(vec![d[0][0], d[0][1], d[1][0], d[1][1]]),
+        );
+        push("sim.time", Value::Reals(vec![sim.time]));
+        push("sim.y", Value::Reals(sim.y.iter().copied().collect()));
+        push("sim.window_time", Value::Reals(vec![sim.window_time]));
+        push("sim.peak_a_w", Value::Reals(vec![sim.peak_a_w]));
+        push("mtvv.bins", Value::Reals(bins.to_vec()));
+        push("mtvv.completed", Value::Integers(vec![completed as i64]));
+        push("mtvv.current", Value::Reals(vec![current]));
+        push("mtvv.maximum", Value::Reals(vec![maximum]));
+        fields
+    }
+
+    /// The model a set of fields describes; rebuilds the road from the parameters, so the
+    /// restored model continues bit for bit where the saved one would have.
+    pub fn from_state_fields(fields: &Fields) -> Result<Model, FormatError> {
+        let mut m = Model::new();
+        for info in VARIABLES {
+            let name = format!("var.{}", info.name);
+            let r = info.value_reference;
+            let ok = match info.base_type {
+                BaseType::Real => m.variables.restore_real(r, fields.real(&name)?),
+                BaseType::Integer => {
+                    let v = i32::try_from(fields.integer(&name)?)
+                        .map_err(|_| FormatError::WrongShape(name.clone()))?;
+                    m.variables.restore_integer(r, v).map_err(|()| {
+                        FormatError::Invalid(format!("{name} = {v} is no item of its enumeration"))
+                    })?
+                }
+                BaseType::Boolean => m.variables.restore_boolean(r, fields.boolean(&name)?),
+                BaseType::String => true,
+            };
+            if !ok {
+                return Err(FormatError::Invalid(format!("{name} cannot be restored")));
+            }
+        }
+        m.start_time = fields.real("model.start_time")?;
+        m.stop_time = fields
+            .boolean("model.stop_time_defined")?
+            .then_some(fields.real("model.stop_time")?);
+        if let [a, b, c, d] = *fields.reals("model.input_derivatives", 4)? {
+            m.input_derivatives = [[a, b], [c, d]];
+        }
+        if fields.boolean("model.initialized")? {
+            let saved = m.variables.clone();
+            m.initialize().map_err(|e| {
+                FormatError::Invalid(format!("the saved parameters do not initialize: {e}"))
+            })?;
+            m.variables = saved;
+        }
+        let mut bins = [0.0; MTVV_BINS];
+        bins.copy_from_slice(fields.reals("mtvv.bins", MTVV_BINS)?);
+        let completed = u64::try_from(fields.integer("mtvv.completed")?)
+            .map_err(|_| FormatError::WrongShape("mtvv.completed".into()))?;
+        m.sim = Simulation {
+            time: fields.real("sim.time")?,
+            y: State::from_column_slice(fields.reals("sim.y", STATES)?),
+            window_time: fields.real("sim.window_time")?,
+            peak_a_w: fields.real("sim.peak_a_w")?,
+            running: RunningRms::from_parts(
+                bins,
+                completed,
+                fields.real("mtvv.current")?,
+                fields.real("mtvv.maximum")?,
+            ),
+        };
+        Ok(m)
     }
 
     /// Recomputes the outputs at the current state, e.g. after inputs changed at a
     /// communication point (F_t, a_u, q, dq depend on q_in and dq_in directly).
     pub fn refresh_outputs(&mut self) -> Result<(), ModelError> {
         let config = self.config.take().ok_or(ModelError::NotInitialized)?;
-        let result = self.update_outputs(&config);
+        let result = self.update_outputs(&config, &self.external_road(self.sim.time));
         self.config = Some(config);
         result
     }
 
-    fn update_outputs(&mut self, cfg: &Config) -> Result<(), ModelError> {
+    fn update_outputs(&mut self, cfg: &Config, external: &ExternalRoad) -> Result<(), ModelError> {
         let sim = &self.sim;
         let in_window = sim.time >= cfg.evaluation_start;
         let (_, now) = cfg
-            .rhs(sim.time, &sim.y, in_window, &self.variables.inputs)
+            .rhs(sim.time, &sim.y, in_window, external)
             .map_err(|e| ModelError::Discard {
                 message: e.to_string(),
                 last_successful_time: sim.time,
@@ -667,7 +872,7 @@ mod tests {
         m.initialize().unwrap();
         // A road step of 1 m upward pushes the axle far into the bag (V_0 / alpha = 0.37 m).
         m.variables.inputs.q_in = 1.0;
-        let mut outcome = Ok(());
+        let mut outcome = Ok(0);
         for _ in 0..200 {
             outcome = m.do_step(0.01);
             if outcome.is_err() {

@@ -8,9 +8,11 @@ use fmi::fmi2::binding::{
 
 use super::logging::{self, Category};
 use crate::model::{Model, ModelError};
+use crate::model_description::GUID;
 use crate::model_description::{
     BaseType, Causality, VARIABLES, Variability, VariableInfo, Variables, variable_index,
 };
+use crate::state_format::{self, Fields, Value};
 
 /// Tells a live instance from a freed or foreign pointer.
 const MAGIC: u64 = 0x5143_4153_4650_4d55; // "QCASFPMU"
@@ -62,6 +64,25 @@ impl State {
             State::Error => "Error",
             State::Fatal => "Fatal",
         }
+    }
+}
+
+impl State {
+    fn code(self) -> i64 {
+        self as i64
+    }
+
+    fn from_code(code: i64) -> Option<State> {
+        [
+            State::Instantiated,
+            State::InitializationMode,
+            State::StepComplete,
+            State::StepFailed,
+            State::Terminated,
+            State::Error,
+        ]
+        .into_iter()
+        .find(|s| s.code() == code)
     }
 }
 
@@ -392,7 +413,19 @@ impl Instance {
             ));
         }
         match self.model.do_step_to(current + h) {
-            Ok(()) => OK,
+            Ok(substeps) => {
+                if self.is_enabled(Category::Solver) || self.is_enabled(Category::All) {
+                    self.log(
+                        OK,
+                        Category::Solver,
+                        &format!(
+                            "fmi2DoStep: t = {current} s to {} s in {substeps} RK4 substeps",
+                            current + h
+                        ),
+                    );
+                }
+                OK
+            }
             Err(ModelError::Discard {
                 message,
                 last_successful_time,
@@ -437,6 +470,54 @@ impl Instance {
 
     /// # Safety
     /// `state` must be null or a snapshot handed out by `get_fmu_state`.
+    pub unsafe fn serialized_state(
+        &self,
+        function: &str,
+        state: fmi2FMUstate,
+    ) -> Result<Vec<u8>, fmi2Status> {
+        // SAFETY: as documented.
+        match unsafe { snapshot_mut(state) } {
+            Some(snapshot) => Ok(snapshot.serialize()),
+            None => Err(self.error(&format!(
+                "{function}: FMUstate is null or not a state of this FMU"
+            ))),
+        }
+    }
+
+    /// # Safety
+    /// `*slot` must be null or a snapshot handed out by `get_fmu_state`.
+    pub unsafe fn deserialize_state(&self, bytes: &[u8], slot: &mut fmi2FMUstate) -> fmi2Status {
+        let snapshot = match Snapshot::deserialize(bytes) {
+            Ok(s) => s,
+            Err(message) => return self.error(&format!("fmi2DeSerializeFMUstate: {message}")),
+        };
+        // SAFETY: as documented.
+        if let Some(existing) = unsafe { snapshot_mut(*slot) } {
+            *existing = snapshot;
+        } else {
+            *slot = Box::into_raw(Box::new(snapshot)).cast();
+        }
+        OK
+    }
+
+    pub fn set_input_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &[f64],
+    ) -> fmi2Status {
+        let saved = self.model.input_derivatives();
+        for ((&r, &order), &value) in vrs.iter().zip(orders).zip(values) {
+            if let Err(message) = self.model.set_input_derivative(r, order, value) {
+                self.model.restore_input_derivatives(saved);
+                return self.error(&format!("fmi2SetRealInputDerivatives: {message}"));
+            }
+        }
+        OK
+    }
+
+    /// # Safety
+    /// `state` must be null or a snapshot handed out by `get_fmu_state`.
     pub unsafe fn set_fmu_state(&mut self, state: fmi2FMUstate) -> fmi2Status {
         // SAFETY: as documented.
         match unsafe { snapshot_mut(state) } {
@@ -448,6 +529,35 @@ impl Instance {
             }
             None => self.error("fmi2SetFMUstate: FMUstate is null or not a state of this FMU"),
         }
+    }
+}
+
+impl Snapshot {
+    /// The serialized form (see `state_format`): the model's fields and the FMI state.
+    fn serialize(&self) -> Vec<u8> {
+        let mut fields = self.model.state_fields();
+        fields.push(("fmi.state".into(), Value::Integers(vec![self.state.code()])));
+        fields.push((
+            "fmi.terminate_requested".into(),
+            Value::Booleans(vec![self.terminate_requested]),
+        ));
+        state_format::encode(GUID, &fields)
+    }
+
+    fn deserialize(bytes: &[u8]) -> Result<Snapshot, String> {
+        let fields = Fields(state_format::decode(bytes, GUID).map_err(|e| e.to_string())?);
+        let model = Model::from_state_fields(&fields).map_err(|e| e.to_string())?;
+        let code = fields.integer("fmi.state").map_err(|e| e.to_string())?;
+        let state =
+            State::from_code(code).ok_or_else(|| format!("fmi.state = {code} is no FMI state"))?;
+        Ok(Snapshot {
+            magic: SNAPSHOT_MAGIC,
+            model,
+            state,
+            terminate_requested: fields
+                .boolean("fmi.terminate_requested")
+                .map_err(|e| e.to_string())?,
+        })
     }
 }
 

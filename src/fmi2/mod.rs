@@ -481,21 +481,34 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
 }
 
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `size` points to writable storage.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     c: fmi2Component,
     state: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
-    let _ = (state, size);
     guard(c, "fmi2SerializedFMUstateSize", |inst| {
-        inst.unsupported("fmi2SerializedFMUstateSize", "canSerializeFMUstate")
+        if !inst.allow("fmi2SerializedFMUstateSize", State::GET_SET_STATE) {
+            return ERROR;
+        }
+        if size.is_null() {
+            return inst.error("fmi2SerializedFMUstateSize: size is a null pointer");
+        }
+        // SAFETY: FMI 2.0 contract on state.
+        match unsafe { inst.serialized_state("fmi2SerializedFMUstateSize", state) } {
+            Ok(bytes) => {
+                // SAFETY: checked non-null.
+                unsafe { *size = bytes.len() };
+                OK
+            }
+            Err(status) => status,
+        }
     })
 }
 
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `serialized_state` points to `size` writable bytes.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(
     c: fmi2Component,
@@ -503,14 +516,34 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     serialized_state: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
-    let _ = (state, serialized_state, size);
     guard(c, "fmi2SerializeFMUstate", |inst| {
-        inst.unsupported("fmi2SerializeFMUstate", "canSerializeFMUstate")
+        if !inst.allow("fmi2SerializeFMUstate", State::GET_SET_STATE) {
+            return ERROR;
+        }
+        // SAFETY: FMI 2.0 contract on state.
+        let bytes = match unsafe { inst.serialized_state("fmi2SerializeFMUstate", state) } {
+            Ok(bytes) => bytes,
+            Err(status) => return status,
+        };
+        if size < bytes.len() {
+            return inst.error(&format!(
+                "fmi2SerializeFMUstate: the buffer holds {size} bytes but the state needs {} (fmi2SerializedFMUstateSize)",
+                bytes.len()
+            ));
+        }
+        // SAFETY: FMI 2.0 contract on the buffer.
+        let Some(buffer) = (unsafe { slice_mut(serialized_state.cast::<u8>(), size) }) else {
+            return inst.error("fmi2SerializeFMUstate: serializedState is a null pointer");
+        };
+        if let Some(target) = buffer.get_mut(..bytes.len()) {
+            target.copy_from_slice(&bytes);
+        }
+        OK
     })
 }
 
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `serialized_state` points to `size` bytes, `state` to writable storage.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     c: fmi2Component,
@@ -518,9 +551,19 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     size: usize,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    let _ = (serialized_state, size, state);
     guard(c, "fmi2DeSerializeFMUstate", |inst| {
-        inst.unsupported("fmi2DeSerializeFMUstate", "canSerializeFMUstate")
+        if !inst.allow("fmi2DeSerializeFMUstate", State::GET_SET_STATE) {
+            return ERROR;
+        }
+        if state.is_null() {
+            return inst.error("fmi2DeSerializeFMUstate: FMUstate is a null pointer");
+        }
+        // SAFETY: FMI 2.0 contract on the buffer.
+        let Some(bytes) = (unsafe { slice(serialized_state.cast::<u8>(), size) }) else {
+            return inst.error("fmi2DeSerializeFMUstate: serializedState is a null pointer");
+        };
+        // SAFETY: checked non-null; *state is null or one of our snapshots.
+        unsafe { inst.deserialize_state(bytes, &mut *state) }
     })
 }
 
@@ -557,7 +600,7 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 // ---------------------------------------------------------------------------------------------
 
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `vr`, `order` and `value` point to `nvr` elements.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: fmi2Component,
@@ -566,9 +609,18 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     order: *const fmi2Integer,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    let _ = (vr, nvr, order, value);
     guard(c, "fmi2SetRealInputDerivatives", |inst| {
-        inst.unsupported("fmi2SetRealInputDerivatives", "canInterpolateInputs")
+        if !inst.allow("fmi2SetRealInputDerivatives", State::SET_VALUES) {
+            return ERROR;
+        }
+        // SAFETY: FMI 2.0 contract.
+        let arrays = unsafe { (slice(vr, nvr), slice(order, nvr), slice(value, nvr)) };
+        let (Some(vrs), Some(orders), Some(values)) = arrays else {
+            return inst.error(
+                "fmi2SetRealInputDerivatives: vr, order or value is a null pointer while nvr > 0",
+            );
+        };
+        inst.set_input_derivatives(vrs, orders, values)
     })
 }
 
