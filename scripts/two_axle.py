@@ -1,0 +1,58 @@
+"""Full-vehicle composition beyond the paper: a two-axle vehicle as two quarter cars, the rear
+seeing the front's road delayed by wheelbase / v. One road is generated once and fed to both
+FMU instances through their External inputs (with input derivatives). Prints both axles'
+ride comfort and DLC and writes out/two_axle.png."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from qcar import QuarterCar  # noqa: E402
+from qcar.master import two_axle  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--fmu", default=None)
+    p.add_argument("--road-class", default="B")
+    p.add_argument("--v", type=float, default=20.0)
+    p.add_argument("--wheelbase", type=float, default=4.0)
+    p.add_argument("--stop-time", type=float, default=60.0)
+    p.add_argument("--step", type=float, default=0.005)
+    p.add_argument("--out", default="out")
+    a = p.parse_args(argv)
+    with QuarterCar(a.fmu) as car:
+        r = two_axle(car, road_class=a.road_class, v=a.v, wheelbase=a.wheelbase, stop_time=a.stop_time,
+                     step=a.step, evaluationStart=min(10.0, a.stop_time / 2))
+    for axle, s in r["summary"].items():
+        print(f"{axle:5s}: a_wb = {s['a_wb']:.4f} m/s2, DLC = {s['DLC']:.4f}, z_susp_rms = {s['z_susp_rms'] * 1e3:.2f} mm")
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t, s = r["time"], r["series"]
+    sel = (t > 10) & (t < 14)
+    fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    ax[0].plot(t[sel], s["front.q"][sel] * 1e3, label="front road")
+    ax[0].plot(t[sel], s["rear.q"][sel] * 1e3, label=f"rear road (delayed {r['delay']:.2f} s)")
+    ax[0].set_ylabel("q [mm]")
+    ax[0].legend()
+    ax[1].plot(t[sel], s["front.a_w"][sel], label="front a_w")
+    ax[1].plot(t[sel], s["rear.a_w"][sel], label="rear a_w")
+    ax[1].set_ylabel("a_w [m/s²]")
+    ax[1].set_xlabel("time [s]")
+    ax[1].legend()
+    fig.tight_layout()
+    fig.savefig(out / "two_axle.png", dpi=110)
+    print(f"plot written to {out / 'two_axle.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
