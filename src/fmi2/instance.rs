@@ -1,5 +1,7 @@
 //! One FMU instance: the FMI state machine, argument checks and the logger, around a `Model`.
 
+use std::collections::HashSet;
+
 use fmi::fmi2::binding::{
     fmi2Boolean, fmi2CallbackFunctions, fmi2Component, fmi2FMUstate, fmi2Status,
     fmi2Status_fmi2Discard as DISCARD, fmi2Status_fmi2Error as ERROR, fmi2Status_fmi2OK as OK,
@@ -16,7 +18,6 @@ use crate::state_format::{self, Fields, Value};
 
 /// Tells a live instance from a freed or foreign pointer.
 const MAGIC: u64 = 0x5143_4153_4650_4d55; // "QCASFPMU"
-const SNAPSHOT_MAGIC: u64 = 0x5143_4153_534e_4150; // "QCASSNAP"
 
 /// FMI 2.0 Co-Simulation states (section 4.2.4). stepInProgress and stepCanceled never occur:
 /// steps run synchronously.
@@ -88,7 +89,6 @@ impl State {
 
 /// A snapshot behind an `fmi2FMUstate`.
 struct Snapshot {
-    magic: u64,
     model: Model,
     state: State,
     terminate_requested: bool,
@@ -104,6 +104,8 @@ pub struct Instance {
     pub state: State,
     pub model: Model,
     terminate_requested: bool,
+    /// Addresses of the FMU states this instance handed out and has not freed.
+    snapshots: HashSet<usize>,
 }
 
 impl Instance {
@@ -124,6 +126,7 @@ impl Instance {
             state: State::Instantiated,
             model: Model::new(),
             terminate_requested: false,
+            snapshots: HashSet::new(),
         }
     }
 
@@ -446,57 +449,79 @@ impl Instance {
         }
     }
 
-    /// # Safety
-    /// `*slot` must be null or a snapshot handed out by `get_fmu_state`.
-    pub unsafe fn get_fmu_state(&mut self, slot: &mut fmi2FMUstate) -> fmi2Status {
+    /// The snapshot behind `state` if this instance handed it out and has not freed it; any
+    /// other pointer (null, foreign, freed, garbage) is recognised without being dereferenced.
+    fn snapshot(&mut self, state: fmi2FMUstate) -> Option<&mut Snapshot> {
+        if !self.snapshots.contains(&(state as usize)) {
+            return None;
+        }
+        // SAFETY: the address is in the registry: it came from Box::into_raw below and has not
+        // been freed (free_fmu_state removes it first).
+        Some(unsafe { &mut *state.cast::<Snapshot>() })
+    }
+
+    fn keep(&mut self, snapshot: Snapshot) -> fmi2FMUstate {
+        let state: fmi2FMUstate = Box::into_raw(Box::new(snapshot)).cast();
+        self.snapshots.insert(state as usize);
+        state
+    }
+
+    pub fn get_fmu_state(&mut self, slot: &mut fmi2FMUstate) -> fmi2Status {
         let snapshot = Snapshot {
-            magic: SNAPSHOT_MAGIC,
             model: self.model.clone(),
             state: self.state,
             terminate_requested: self.terminate_requested,
         };
-        if !slot.is_null() {
-            // SAFETY: as documented: reuse the importer's earlier snapshot.
-            if let Some(existing) = unsafe { snapshot_mut(*slot) } {
-                *existing = snapshot;
-                return OK;
-            }
-            return self
-                .error("fmi2GetFMUstate: *FMUstate is neither null nor a state of this FMU");
+        if slot.is_null() {
+            *slot = self.keep(snapshot);
+            return OK;
         }
-        *slot = Box::into_raw(Box::new(snapshot)).cast();
-        OK
+        // FMI 2.0: a non-null *FMUstate is an earlier state to be overwritten.
+        match self.snapshot(*slot) {
+            Some(existing) => {
+                *existing = snapshot;
+                OK
+            }
+            None => self
+                .error("fmi2GetFMUstate: *FMUstate is neither null nor a state of this instance"),
+        }
     }
 
-    /// # Safety
-    /// `state` must be null or a snapshot handed out by `get_fmu_state`.
-    pub unsafe fn serialized_state(
-        &self,
+    pub fn serialized_state(
+        &mut self,
         function: &str,
         state: fmi2FMUstate,
     ) -> Result<Vec<u8>, fmi2Status> {
-        // SAFETY: as documented.
-        match unsafe { snapshot_mut(state) } {
+        match self.snapshot(state) {
             Some(snapshot) => Ok(snapshot.serialize()),
             None => Err(self.error(&format!(
-                "{function}: FMUstate is null or not a state of this FMU"
+                "{function}: FMUstate is null or not a state of this instance"
             ))),
         }
     }
 
-    /// # Safety
-    /// `*slot` must be null or a snapshot handed out by `get_fmu_state`.
-    pub unsafe fn deserialize_state(&self, bytes: &[u8], slot: &mut fmi2FMUstate) -> fmi2Status {
+    pub fn deserialize_state(&mut self, bytes: &[u8], slot: &mut fmi2FMUstate) -> fmi2Status {
         let snapshot = match Snapshot::deserialize(bytes) {
             Ok(s) => s,
             Err(message) => return self.error(&format!("fmi2DeSerializeFMUstate: {message}")),
         };
-        // SAFETY: as documented.
-        if let Some(existing) = unsafe { snapshot_mut(*slot) } {
-            *existing = snapshot;
-        } else {
-            *slot = Box::into_raw(Box::new(snapshot)).cast();
+        match self.snapshot(*slot) {
+            Some(existing) => *existing = snapshot,
+            None => *slot = self.keep(snapshot),
         }
+        OK
+    }
+
+    pub fn free_fmu_state(&mut self, slot: &mut fmi2FMUstate) -> fmi2Status {
+        if slot.is_null() {
+            return OK; // FMI 2.0: freeing a null state does nothing
+        }
+        if !self.snapshots.remove(&(*slot as usize)) {
+            return self.error("fmi2FreeFMUstate: *FMUstate is not a state of this instance (or was freed already)");
+        }
+        // SAFETY: the address was in the registry, so it came from Box::into_raw in `keep`.
+        drop(unsafe { Box::from_raw((*slot).cast::<Snapshot>()) });
+        *slot = std::ptr::null_mut();
         OK
     }
 
@@ -516,18 +541,30 @@ impl Instance {
         OK
     }
 
-    /// # Safety
-    /// `state` must be null or a snapshot handed out by `get_fmu_state`.
-    pub unsafe fn set_fmu_state(&mut self, state: fmi2FMUstate) -> fmi2Status {
-        // SAFETY: as documented.
-        match unsafe { snapshot_mut(state) } {
+    pub fn set_fmu_state(&mut self, state: fmi2FMUstate) -> fmi2Status {
+        match self.snapshot(state) {
             Some(snapshot) => {
-                self.model = snapshot.model.clone();
-                self.state = snapshot.state;
-                self.terminate_requested = snapshot.terminate_requested;
+                let (model, fmi_state, terminate) = (
+                    snapshot.model.clone(),
+                    snapshot.state,
+                    snapshot.terminate_requested,
+                );
+                self.model = model;
+                self.state = fmi_state;
+                self.terminate_requested = terminate;
                 OK
             }
-            None => self.error("fmi2SetFMUstate: FMUstate is null or not a state of this FMU"),
+            None => self.error("fmi2SetFMUstate: FMUstate is null or not a state of this instance"),
+        }
+    }
+}
+
+impl Drop for Instance {
+    /// States the importer did not free go with their instance.
+    fn drop(&mut self) {
+        for address in self.snapshots.drain() {
+            // SAFETY: every registered address came from Box::into_raw in `keep`.
+            drop(unsafe { Box::from_raw(address as *mut Snapshot) });
         }
     }
 }
@@ -551,7 +588,6 @@ impl Snapshot {
         let state =
             State::from_code(code).ok_or_else(|| format!("fmi.state = {code} is no FMI state"))?;
         Ok(Snapshot {
-            magic: SNAPSHOT_MAGIC,
             model,
             state,
             terminate_requested: fields
@@ -559,29 +595,6 @@ impl Snapshot {
                 .map_err(|e| e.to_string())?,
         })
     }
-}
-
-/// # Safety
-/// `state` must be null or a pointer from `get_fmu_state`.
-unsafe fn snapshot_mut<'a>(state: fmi2FMUstate) -> Option<&'a mut Snapshot> {
-    if state.is_null() || !(state as usize).is_multiple_of(std::mem::align_of::<Snapshot>()) {
-        return None;
-    }
-    // SAFETY: as documented.
-    let snapshot = unsafe { &mut *state.cast::<Snapshot>() };
-    (snapshot.magic == SNAPSHOT_MAGIC).then_some(snapshot)
-}
-
-/// # Safety
-/// `*slot` must be null or a snapshot from `get_fmu_state`; it is nulled.
-pub unsafe fn free_fmu_state(slot: &mut fmi2FMUstate) {
-    // SAFETY: as documented.
-    if let Some(snapshot) = unsafe { snapshot_mut(*slot) } {
-        snapshot.magic = 0;
-        // SAFETY: came from Box::into_raw in get_fmu_state.
-        drop(unsafe { Box::from_raw((*slot).cast::<Snapshot>()) });
-    }
-    *slot = std::ptr::null_mut();
 }
 
 fn check_range(info: &VariableInfo, value: f64) -> Result<(), String> {

@@ -443,8 +443,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUst
         }
         // SAFETY: checked non-null; the importer owns the pointee.
         let slot = unsafe { &mut *state };
-        // SAFETY: a non-null *slot is a snapshot we handed out earlier (FMI 2.0: reuse it).
-        unsafe { inst.get_fmu_state(slot) }
+        inst.get_fmu_state(slot)
     })
 }
 
@@ -456,8 +455,7 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) 
         if !inst.allow("fmi2SetFMUstate", State::GET_SET_STATE) {
             return ERROR;
         }
-        // SAFETY: as documented.
-        unsafe { inst.set_fmu_state(state) }
+        inst.set_fmu_state(state)
     })
 }
 
@@ -474,9 +472,7 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
         }
         // SAFETY: checked non-null.
         let slot = unsafe { &mut *state };
-        // SAFETY: as documented.
-        unsafe { instance::free_fmu_state(slot) };
-        OK
+        inst.free_fmu_state(slot)
     })
 }
 
@@ -495,8 +491,7 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
         if size.is_null() {
             return inst.error("fmi2SerializedFMUstateSize: size is a null pointer");
         }
-        // SAFETY: FMI 2.0 contract on state.
-        match unsafe { inst.serialized_state("fmi2SerializedFMUstateSize", state) } {
+        match inst.serialized_state("fmi2SerializedFMUstateSize", state) {
             Ok(bytes) => {
                 // SAFETY: checked non-null.
                 unsafe { *size = bytes.len() };
@@ -520,8 +515,7 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
         if !inst.allow("fmi2SerializeFMUstate", State::GET_SET_STATE) {
             return ERROR;
         }
-        // SAFETY: FMI 2.0 contract on state.
-        let bytes = match unsafe { inst.serialized_state("fmi2SerializeFMUstate", state) } {
+        let bytes = match inst.serialized_state("fmi2SerializeFMUstate", state) {
             Ok(bytes) => bytes,
             Err(status) => return status,
         };
@@ -562,8 +556,8 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
         let Some(bytes) = (unsafe { slice(serialized_state.cast::<u8>(), size) }) else {
             return inst.error("fmi2DeSerializeFMUstate: serializedState is a null pointer");
         };
-        // SAFETY: checked non-null; *state is null or one of our snapshots.
-        unsafe { inst.deserialize_state(bytes, &mut *state) }
+        // SAFETY: checked non-null.
+        inst.deserialize_state(bytes, unsafe { &mut *state })
     })
 }
 
