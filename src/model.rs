@@ -903,4 +903,55 @@ mod tests {
         let e = m.initialize().unwrap_err().to_string();
         assert!(e.contains("sample-rate limit"), "{e}");
     }
+
+    mod properties {
+        use super::*;
+        use crate::model_description::RoadClass;
+        use proptest::prelude::*;
+
+        fn road_class(i: u8) -> RoadClass {
+            RoadClass::from_i32(i32::from(i)).unwrap_or(RoadClass::B)
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(48))]
+
+            /// Any valid parameter set gives finite outputs, or a Discard that leaves finite
+            /// outputs behind; never a NaN.
+            #[test]
+            fn outputs_are_finite_for_any_valid_parameters(
+                m_s in 50.0..50_000.0f64, m_u in 10.0..5_000.0f64, c in 0.0..2e5f64,
+                k_t in 1e4..1e7f64, c_t in 0.0..2e4f64, p_0 in -5e4..8e6f64, v_0 in 0.002..0.2f64,
+                a_0 in 0.005..0.5f64, n in 1.0..1.4f64, beta in -0.1..0.1f64, v in 0.0..30.0f64,
+                class in 1u8..=8, lift_off in any::<bool>(), levelling in any::<bool>(), linear in any::<bool>(),
+                seed in any::<i32>(),
+            ) {
+                let mut m = Model::new();
+                let p = &mut m.variables.parameters;
+                (p.m_s, p.m_u, p.c, p.k_t, p.c_t, p.p_0, p.V_0, p.A_0, p.alpha, p.n, p.beta, p.v) =
+                    (m_s, m_u, c, k_t, c_t, p_0, v_0, a_0, a_0, n, beta, v);
+                p.roadClass = road_class(class);
+                p.tyreLiftOff = lift_off;
+                p.levelling = levelling;
+                p.airSpring = if linear { AirSpringModel::Linear } else { AirSpringModel::Nonlinear };
+                p.roadSeed = seed;
+                p.roadHarmonics = 200;
+                p.evaluationStart = 0.2;
+                m.setup_experiment(0.0, Some(1.0));
+                m.initialize().unwrap();
+                let mut result = Ok(0);
+                for _ in 0..20 {
+                    result = m.do_step(0.05);
+                    if result.is_err() {
+                        break;
+                    }
+                }
+                prop_assert!(matches!(result, Ok(_) | Err(ModelError::Discard { .. })), "{result:?}");
+                for info in VARIABLES.iter().filter(|i| i.base_type == BaseType::Real) {
+                    let value = m.variables.get_real(info.value_reference).unwrap();
+                    prop_assert!(value.is_finite(), "{} = {value}", info.name);
+                }
+            }
+        }
+    }
 }

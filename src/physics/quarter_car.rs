@@ -178,4 +178,44 @@ mod tests {
         let dissipation = -(car.c * dz * dz + car.tyre.c_t * s.vz_u * s.vz_u);
         assert!((power - dissipation).abs() < 1e-6 * dissipation.abs());
     }
+
+    mod properties {
+        use super::*;
+        use proptest::prelude::*;
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(512))]
+
+            /// With the road at rest, the rate of change of the stored energy (kinetic, air-spring
+            /// potential U = -int F_air,dyn dz, tyre) is minus the damper powers: the passive
+            /// suspension never creates energy, for any valid parameters and state.
+            #[test]
+            fn passive_suspension_never_creates_energy(
+                m_s in 100.0..30_000.0f64, m_u in 20.0..3_000.0f64, c in 0.0..1e5f64,
+                k_t in 1e4..1e7f64, c_t in 0.0..1e4f64, p_0 in 0.0..5e6f64, v_0 in 0.005..0.1f64,
+                a_0 in 0.01..0.3f64, n in 1.0..1.4f64, beta in -0.2..0.2f64,
+                z_s in -0.05..0.05f64, z_u in -0.05..0.05f64, vz_s in -2.0..2.0f64, vz_u in -2.0..2.0f64,
+                linear in any::<bool>(),
+            ) {
+                let car = QuarterCar {
+                    m_s, m_u, c,
+                    air_spring: AirSpring {
+                        kind: if linear { AirSpringKind::Linear } else { AirSpringKind::Nonlinear },
+                        p_static: p_0, p_a: 1e5, v_0, a_0, alpha: a_0, beta, n,
+                    },
+                    tyre: Tyre { k_t, c_t, static_load: (m_s + m_u) * 9.81, lift_off: false },
+                };
+                let s = MechanicalState { z_s, vz_s, z_u, vz_u };
+                if let Ok(a) = car.accelerations(&s, RoadPoint::default()) {
+                    let dz = vz_s - vz_u;
+                    let power = m_s * vz_s * a.a_s + m_u * vz_u * a.a_u - a.spring.dynamic_force * dz
+                        + k_t * z_u * vz_u;
+                    let dissipated = c * dz * dz + c_t * vz_u * vz_u;
+                    let scale = 1.0 + dissipated + (m_s * (vz_s * a.a_s).abs()) + (m_u * (vz_u * a.a_u).abs());
+                    prop_assert!((power + dissipated).abs() <= 1e-9 * scale, "{power} vs {dissipated}");
+                    prop_assert!(power <= 1e-9 * scale);
+                }
+            }
+        }
+    }
 }
