@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Runs every test: Rust unit tests, Rust integration tests that import the packaged FMU with
-# the fmi crate, and the pytest suite that drives the packaged FMU through fmpy.
+# Runs every test: Rust unit and property tests, Rust integration tests that import the packaged
+# FMU with the fmi crate, the pytest suite that drives the packaged FMU through fmpy, the valgrind
+# leak check (LEAK_CYCLES, default 10000) and bounded fuzzing (FUZZ_SECONDS per target, default 20).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -11,3 +12,7 @@ echo "== cargo test"
 cargo test --release
 echo "== pytest"
 .venv/bin/python -m pytest -q tests/python
+echo "== leak check (valgrind)"
+scripts/leak_check.sh "${LEAK_CYCLES:-10000}"
+echo "== fuzzing (bounded)"
+scripts/fuzz.sh "${FUZZ_SECONDS:-20}"

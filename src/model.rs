@@ -17,7 +17,9 @@ use std::sync::Arc;
 use nalgebra::SVector;
 
 use crate::comfort::{self, MTVV_BIN, MTVV_BINS, RunningRms, WK_STATES, WkFilter};
-use crate::model_description::{AirSpringModel, BaseType, RoadSource, VARIABLES, Variables, vr};
+use crate::model_description::{
+    AirSpringModel, BaseType, Causality, RoadSource, VARIABLES, Variables, vr,
+};
 use crate::physics::{
     Accelerations, AirSpring, AirSpringError, AirSpringKind, MechanicalState, QuarterCar,
     RoadPoint, Tyre,
@@ -269,6 +271,12 @@ impl Model {
     /// and what is allowed.
     pub fn validate(&self) -> Result<(), ModelError> {
         let p = &self.variables.parameters;
+        require(p.maxSolverStep >= 1e-7, || {
+            format!(
+                "maxSolverStep = {} s is invalid: it must be at least 1e-7 s",
+                p.maxSolverStep
+            )
+        })?;
         let positive = [
             ("m_s", p.m_s, "kg"),
             ("m_u", p.m_u, "kg"),
@@ -724,6 +732,24 @@ impl Model {
             };
             if !ok {
                 return Err(FormatError::Invalid(format!("{name} cannot be restored")));
+            }
+            // What the importer could not have set, a state cannot carry either.
+            if matches!(info.causality, Causality::Parameter | Causality::Input) {
+                let value = match info.base_type {
+                    BaseType::Real => m.variables.get_real(r),
+                    BaseType::Integer if info.enumeration_items.is_none() => {
+                        m.variables.get_integer(r).map(f64::from)
+                    }
+                    _ => None,
+                };
+                if let Some(value) = value {
+                    if !value.is_finite() {
+                        return Err(FormatError::Invalid(format!(
+                            "{name} = {value} is not finite"
+                        )));
+                    }
+                    info.check_range(value).map_err(FormatError::Invalid)?;
+                }
             }
         }
         m.start_time = fields.real("model.start_time")?;

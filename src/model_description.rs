@@ -58,6 +58,25 @@ pub struct VariableInfo {
     pub enumeration_items: Option<&'static str>,
 }
 
+impl VariableInfo {
+    /// Checks a value against the variable's `min` and `max` of the model description.
+    pub fn check_range(&self, value: f64) -> Result<(), String> {
+        let below = self.min.is_some_and(|min| value < min);
+        let above = self.max.is_some_and(|max| value > max);
+        if below || above {
+            let bound = |b: Option<f64>, open: &str| b.map_or(open.to_string(), |v| v.to_string());
+            return Err(format!(
+                "{} = {value} {} is out of range: allowed [{}, {}]",
+                self.name,
+                self.unit,
+                bound(self.min, "-inf"),
+                bound(self.max, "+inf")
+            ));
+        }
+        Ok(())
+    }
+}
+
 include!(concat!(env!("OUT_DIR"), "/model_description.rs"));
 
 #[cfg(test)]

@@ -402,7 +402,7 @@ impl Instance {
         if !self.allow("fmi2DoStep", &[State::StepComplete]) {
             return ERROR;
         }
-        if !(h.is_finite() && h > 0.0) {
+        if !(h.is_finite() && h > 0.0 && (current + h).is_finite()) {
             return self.error(&format!(
                 "fmi2DoStep: communicationStepSize = {h} is invalid: it must be finite and > 0"
             ));
@@ -597,22 +597,6 @@ impl Snapshot {
     }
 }
 
-fn check_range(info: &VariableInfo, value: f64) -> Result<(), String> {
-    let below = info.min.is_some_and(|min| value < min);
-    let above = info.max.is_some_and(|max| value > max);
-    if below || above {
-        let fmt = |b: Option<f64>, default: &str| b.map_or(default.to_string(), |v| v.to_string());
-        return Err(format!(
-            "{} = {value} {} is out of range: allowed [{}, {}]",
-            info.name,
-            info.unit,
-            fmt(info.min, "-inf"),
-            fmt(info.max, "+inf")
-        ));
-    }
-    Ok(())
-}
-
 pub fn write_real(vars: &mut Variables, info: &VariableInfo, value: f64) -> Result<(), String> {
     if !value.is_finite() {
         return Err(format!(
@@ -620,7 +604,7 @@ pub fn write_real(vars: &mut Variables, info: &VariableInfo, value: f64) -> Resu
             info.name
         ));
     }
-    check_range(info, value)?;
+    info.check_range(value)?;
     if vars.set_real(info.value_reference, value) {
         Ok(())
     } else {
@@ -630,7 +614,7 @@ pub fn write_real(vars: &mut Variables, info: &VariableInfo, value: f64) -> Resu
 
 pub fn write_integer(vars: &mut Variables, info: &VariableInfo, value: i32) -> Result<(), String> {
     if info.enumeration_items.is_none() {
-        check_range(info, f64::from(value))?;
+        info.check_range(f64::from(value))?;
     }
     match vars.set_integer(info.value_reference, value) {
         Ok(true) => Ok(()),

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Instantiate / step / get-serialize-restore state / free cycles under valgrind (memcheck):
+# fails on any definite or indirect leak or invalid access. Usage: scripts/leak_check.sh [cycles, default 10000].
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cycles="${1:-10000}"
+cd "$root"
+command -v valgrind >/dev/null || { apt-get update -qq && apt-get install -y -qq valgrind >/dev/null; }
+so="$(mktemp -d)/QuarterCarAirSuspension.so"
+unzip -p target/fmu/QuarterCarAirSuspension.fmu binaries/linux64/QuarterCarAirSuspension.so > "$so" 2>/dev/null \
+  || .venv/bin/python -c "import zipfile,sys; sys.stdout.buffer.write(zipfile.ZipFile('target/fmu/QuarterCarAirSuspension.fmu').read('binaries/linux64/QuarterCarAirSuspension.so'))" > "$so"
+read -r guid vrs < <(.venv/bin/python -c "
+from fmpy import read_model_description as r
+md = r('target/fmu/QuarterCarAirSuspension.fmu'); v = {x.name: x.valueReference for x in md.modelVariables}
+print(md.guid, *(v[n] for n in ('roadSource', 'roadHarmonics', 'q_in', 'a_wb')))")
+harness="$(dirname "$so")/leak_cycles"
+gcc -O1 -g -o "$harness" tests/c/leak_cycles.c -ldl
+valgrind --quiet --leak-check=full --show-leak-kinds=definite,indirect --errors-for-leak-kinds=definite,indirect \
+  --error-exitcode=1 "$harness" "$so" "$guid" "$cycles" $vrs
+echo "leak check: $cycles cycles under valgrind, no leak, no invalid access"
