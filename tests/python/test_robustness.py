@@ -151,7 +151,6 @@ def test_communication_point_must_match(raw):
     ("A_0", 0.0, "A_0 = 0 m2 is invalid"),
     ("p_0", -2e5, "p_0 = -200000 Pa (gauge) is invalid"),
     ("n_max", 0.005, "n_max = 0.005 1/m is invalid"),
-    ("maxSolverStep", 0.0, "maxSolverStep = 0 s is invalid"),
 ])
 def test_out_of_range_parameters_are_refused_at_initialization(raw, name, value, message):
     r = raw()
@@ -163,7 +162,8 @@ def test_out_of_range_parameters_are_refused_at_initialization(raw, name, value,
 
 
 @pytest.mark.parametrize("name,value", [("n", 1.5), ("n", 0.9), ("v", -1.0), ("m_s", -1.0),
-                                        ("q_in", float("nan")), ("maxSolverStep", float("inf"))])
+                                        ("q_in", float("nan")), ("maxSolverStep", float("inf")),
+                                        ("maxSolverStep", 0.0)])
 def test_out_of_range_values_are_refused_when_set(raw, name, value):
     r = raw()
     assert r.set_real(name, value) == ERROR
