@@ -128,7 +128,7 @@ impl ExternalRoad {
 pub const MAX_INPUT_DERIVATIVE_ORDER: i32 = 2;
 
 /// What one right-hand-side evaluation gives besides the derivatives.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct Instant {
     acc: Accelerations,
     road: RoadPoint,
@@ -156,12 +156,10 @@ impl Config {
     #[inline]
     fn rhs(
         &self,
-        t: f64,
+        road: RoadPoint,
         y: &State,
         in_window: bool,
-        external: &ExternalRoad,
     ) -> Result<(State, Instant), AirSpringError> {
-        let road = self.road_at(t, external);
         let mech = MechanicalState {
             z_s: y[Z_S],
             vz_s: y[VZ_S],
@@ -200,6 +198,20 @@ struct Simulation {
     window_time: f64,
     peak_a_w: f64,
     running: RunningRms,
+    /// The right-hand side at (time, y), kept from the end of the last substep: it is the next
+    /// substep's first RK4 stage and the source of the outputs ("first same as last"). Derived
+    /// data, not part of a serialized state.
+    cache: Option<Evaluation>,
+}
+
+/// One right-hand-side evaluation and what it was evaluated for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Evaluation {
+    time: f64,
+    in_window: bool,
+    road: RoadPoint,
+    dy: State,
+    now: Instant,
 }
 
 /// One quarter-car instance.
@@ -210,7 +222,8 @@ pub struct Model {
     input_derivatives: [[f64; 2]; 2],
     start_time: f64,
     stop_time: Option<f64>,
-    config: Option<Config>,
+    /// Shared (not copied) by FMU-state snapshots; moved out and back around each step.
+    config: Option<Arc<Config>>,
     sim: Simulation,
 }
 
@@ -242,6 +255,7 @@ impl Model {
                 window_time: 0.0,
                 peak_a_w: 0.0,
                 running: RunningRms::default(),
+                cache: None,
             },
         }
     }
@@ -484,9 +498,10 @@ impl Model {
             window_time: 0.0,
             peak_a_w: 0.0,
             running: RunningRms::default(),
+            cache: None,
         };
         self.update_outputs(&config, &self.external_road(self.start_time))?;
-        self.config = Some(config);
+        self.config = Some(Arc::new(config));
         Ok(notes)
     }
 
@@ -609,25 +624,23 @@ impl Model {
                 message: e.to_string(),
                 last_successful_time: t,
             };
-            let (k1, _) = cfg.rhs(t, &y0, in_window, external).map_err(discard)?;
+            // The road once per distinct time: t, the midpoint (stages 2 and 3), t_next (stage 4
+            // and the end).
+            let road_start = cfg.road_at(t, external);
+            let road_mid = cfg.road_at(t + step / 2.0, external);
+            let road_end = cfg.road_at(t_next, external);
+            let k1 = match &self.sim.cache {
+                Some(c) if c.time == t && c.in_window == in_window && c.road == road_start => c.dy,
+                _ => cfg.rhs(road_start, &y0, in_window).map_err(discard)?.0,
+            };
             let (k2, _) = cfg
-                .rhs(
-                    t + step / 2.0,
-                    &(y0 + k1 * (step / 2.0)),
-                    in_window,
-                    external,
-                )
+                .rhs(road_mid, &(y0 + k1 * (step / 2.0)), in_window)
                 .map_err(discard)?;
             let (k3, _) = cfg
-                .rhs(
-                    t + step / 2.0,
-                    &(y0 + k2 * (step / 2.0)),
-                    in_window,
-                    external,
-                )
+                .rhs(road_mid, &(y0 + k2 * (step / 2.0)), in_window)
                 .map_err(discard)?;
             let (k4, _) = cfg
-                .rhs(t_next, &(y0 + k3 * step), in_window, external)
+                .rhs(road_end, &(y0 + k3 * step), in_window)
                 .map_err(discard)?;
             let y1 = y0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (step / 6.0);
             if !y1.iter().all(|v| v.is_finite()) {
@@ -637,13 +650,17 @@ impl Model {
                     last_successful_time: t,
                 });
             }
-            // The new state must be inside the spring's domain too.
-            let (_, now) =
-                cfg.rhs(t_next, &y1, in_window, external)
-                    .map_err(|e| ModelError::Discard {
-                        message: e.to_string(),
-                        last_successful_time: t,
-                    })?;
+            // The new state must be inside the spring's domain too; its right-hand side is the
+            // next substep's first stage.
+            let in_window_next = t_next >= cfg.evaluation_start - eps;
+            let (dy_end, now) = cfg.rhs(road_end, &y1, in_window_next).map_err(discard)?;
+            self.sim.cache = Some(Evaluation {
+                time: t_next,
+                in_window: in_window_next,
+                road: now.road,
+                dy: dy_end,
+                now,
+            });
             self.sim.y = y1;
             self.sim.time = t_next;
             if in_window {
@@ -775,6 +792,7 @@ impl Model {
             y: State::from_column_slice(fields.reals("sim.y", STATES)?),
             window_time: fields.real("sim.window_time")?,
             peak_a_w: fields.real("sim.peak_a_w")?,
+            cache: None,
             running: RunningRms::from_parts(
                 bins,
                 completed,
@@ -797,13 +815,21 @@ impl Model {
     fn update_outputs(&mut self, cfg: &Config, external: &ExternalRoad) -> Result<(), ModelError> {
         let sim = &self.sim;
         let in_window = sim.time >= cfg.evaluation_start;
-        let (_, now) = cfg
-            .rhs(sim.time, &sim.y, in_window, external)
-            .map_err(|e| ModelError::Discard {
-                message: e.to_string(),
-                last_successful_time: sim.time,
-            })?;
+        let discard = |e: AirSpringError| ModelError::Discard {
+            message: e.to_string(),
+            last_successful_time: sim.time,
+        };
+        let road = cfg.road_at(sim.time, external);
+        let now = match &sim.cache {
+            Some(c) if c.time == sim.time && c.road == road => c.now,
+            _ => cfg.rhs(road, &sim.y, in_window).map_err(discard)?.1,
+        };
         let y = &sim.y;
+        let spring = cfg
+            .car
+            .air_spring
+            .state_at(y[Z_S] - y[Z_U], now.acc.pressure)
+            .map_err(discard)?;
         let o = &mut self.variables.outputs;
         o.z_s = y[Z_S];
         o.z_u = y[Z_U];
@@ -812,10 +838,10 @@ impl Model {
         o.a_s = now.acc.a_s;
         o.a_u = now.acc.a_u;
         o.z_susp = y[Z_S] - y[Z_U];
-        o.V_e = now.acc.spring.volume;
-        o.p_e = now.acc.spring.pressure;
-        o.k_air = now.acc.spring.stiffness;
-        o.F_air = now.acc.spring.force;
+        o.V_e = spring.volume;
+        o.p_e = spring.pressure;
+        o.k_air = spring.stiffness;
+        o.F_air = spring.force;
         o.F_t = now.acc.tyre.dynamic;
         o.contact = now.acc.tyre.contact;
         o.q = now.road.q;

@@ -215,10 +215,17 @@ impl RoadProfile {
     #[inline]
     pub fn sample(&self, x: f64) -> (f64, f64) {
         let nodes = self.elevation.len();
-        let position = x.rem_euclid(self.length) / self.dx;
-        let cell = position.floor();
-        let t = position - cell;
-        let i = (cell as usize).min(nodes - 1);
+        // The drive normally stays inside one period: no modulo needed.
+        let x = if (0.0..self.length).contains(&x) {
+            x
+        } else {
+            x.rem_euclid(self.length)
+        };
+        let position = x / self.dx;
+        // position >= 0, so truncation is floor (and much cheaper without SSE4.1's roundsd).
+        let cell = position as usize;
+        let t = position - cell as f64;
+        let i = cell.min(nodes - 1);
         let j = if i + 1 == nodes { 0 } else { i + 1 };
         let (q0, q1) = (f64::from(self.elevation[i]), f64::from(self.elevation[j]));
         let (m0, m1) = (

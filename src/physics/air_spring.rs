@@ -107,8 +107,79 @@ impl AirSpring {
             + self.p_static * self.beta
     }
 
+    /// The dynamic force at stroke `z` and the absolute pressure (what the equations of
+    /// motion need, one `powf`): the same numbers as `evaluate(z)`'s `dynamic_force` and
+    /// `pressure`, without the stiffness it also reports.
+    #[inline]
+    pub fn dynamic_force(&self, z: f64) -> Result<(f64, f64), AirSpringError> {
+        let (volume, area) = self.geometry(z)?;
+        let p_abs0 = self.static_absolute_pressure();
+        Ok(match self.kind {
+            AirSpringKind::Nonlinear => {
+                let pressure = p_abs0 * (self.v_0 / volume).powf(self.n);
+                ((pressure - self.p_a) * area - self.static_force(), pressure)
+            }
+            AirSpringKind::Linear => (
+                -self.design_height_stiffness() * z,
+                p_abs0 * (1.0 - self.n * self.alpha * z / self.v_0),
+            ),
+        })
+    }
+
+    /// Effective volume and area at stroke `z`, or the reason the bag cannot take it.
+    #[inline]
+    fn geometry(&self, z: f64) -> Result<(f64, f64), AirSpringError> {
+        let volume = self.v_0 + self.alpha * z;
+        if volume <= 0.0 || !volume.is_finite() {
+            return Err(AirSpringError::VolumeCollapsed { stroke: z, volume });
+        }
+        let area = self.a_0 - self.beta * z;
+        if area <= 0.0 || !area.is_finite() {
+            return Err(AirSpringError::AreaVanished { stroke: z, area });
+        }
+        Ok((volume, area))
+    }
+
     /// The spring at stroke `z` (extension positive).
     pub fn evaluate(&self, z: f64) -> Result<AirSpringState, AirSpringError> {
+        let pressure = self.dynamic_force(z)?.1;
+        self.state_at(z, pressure)
+    }
+
+    /// The spring at stroke `z` given its absolute pressure there (from `dynamic_force`).
+    pub fn state_at(&self, z: f64, pressure: f64) -> Result<AirSpringState, AirSpringError> {
+        let (volume, area) = self.geometry(z)?;
+        Ok(match self.kind {
+            AirSpringKind::Nonlinear => {
+                let gauge = pressure - self.p_a;
+                let force = gauge * area;
+                AirSpringState {
+                    volume,
+                    area,
+                    pressure,
+                    force,
+                    dynamic_force: force - self.static_force(),
+                    stiffness: self.n * pressure * self.alpha * area / volume + gauge * self.beta,
+                }
+            }
+            AirSpringKind::Linear => {
+                let stiffness = self.design_height_stiffness();
+                let dynamic_force = -stiffness * z;
+                AirSpringState {
+                    volume,
+                    area,
+                    pressure,
+                    force: self.static_force() + dynamic_force,
+                    dynamic_force,
+                    stiffness,
+                }
+            }
+        })
+    }
+
+    /// The spring at stroke `z`, straight from eq. 4 (reference for the tests).
+    #[cfg(test)]
+    fn evaluate_reference(&self, z: f64) -> Result<AirSpringState, AirSpringError> {
         let volume = self.v_0 + self.alpha * z;
         if volume <= 0.0 || !volume.is_finite() {
             return Err(AirSpringError::VolumeCollapsed { stroke: z, volume });
@@ -211,6 +282,21 @@ mod tests {
                     st.stiffness
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_fast_force_is_the_full_evaluation() {
+        for kind in [AirSpringKind::Nonlinear, AirSpringKind::Linear] {
+            let s = paper_spring(kind, 0.03);
+            for z in [-0.2, -0.01, 0.0, 0.004, 0.3] {
+                let full = s.evaluate_reference(z).unwrap();
+                let (force, pressure) = s.dynamic_force(z).unwrap();
+                assert!((force - full.dynamic_force).abs() <= 1e-9 * full.force.abs());
+                assert_eq!(pressure, full.pressure);
+                assert_eq!(s.evaluate(z).unwrap().stiffness, full.stiffness);
+            }
+            assert!(s.dynamic_force(-1.0).is_err());
         }
     }
 

@@ -12,7 +12,7 @@
 
 use nalgebra::{Matrix2, SymmetricEigen};
 
-use super::air_spring::{AirSpring, AirSpringError, AirSpringState};
+use super::air_spring::{AirSpring, AirSpringError};
 use super::tyre::{Tyre, TyreForce};
 
 #[derive(Clone, Debug, PartialEq)]
@@ -46,7 +46,11 @@ pub struct RoadPoint {
 pub struct Accelerations {
     pub a_s: f64,
     pub a_u: f64,
-    pub spring: AirSpringState,
+    /// Dynamic air-spring force (static value removed), N; the full spring state is
+    /// `air_spring.evaluate(stroke)`.
+    pub spring_force: f64,
+    /// Absolute air-bag pressure, Pa.
+    pub pressure: f64,
     pub tyre: TyreForce,
     /// Damper force c (vz_s - vz_u), N (positive when extending).
     pub damper_force: f64,
@@ -59,14 +63,15 @@ impl QuarterCar {
         road: RoadPoint,
     ) -> Result<Accelerations, AirSpringError> {
         let stroke = state.z_s - state.z_u;
-        let spring = self.air_spring.evaluate(stroke)?;
+        let (spring_force, pressure) = self.air_spring.dynamic_force(stroke)?;
         let damper_force = self.c * (state.vz_s - state.vz_u);
         let tyre = self.tyre.force(road.q - state.z_u, road.dq - state.vz_u);
-        let suspension = spring.dynamic_force - damper_force;
+        let suspension = spring_force - damper_force;
         Ok(Accelerations {
             a_s: suspension / self.m_s,
             a_u: (tyre.dynamic - suspension) / self.m_u,
-            spring,
+            spring_force,
+            pressure,
             tyre,
             damper_force,
         })
@@ -208,7 +213,7 @@ mod tests {
                 let s = MechanicalState { z_s, vz_s, z_u, vz_u };
                 if let Ok(a) = car.accelerations(&s, RoadPoint::default()) {
                     let dz = vz_s - vz_u;
-                    let power = m_s * vz_s * a.a_s + m_u * vz_u * a.a_u - a.spring.dynamic_force * dz
+                    let power = m_s * vz_s * a.a_s + m_u * vz_u * a.a_u - a.spring_force * dz
                         + k_t * z_u * vz_u;
                     let dissipated = c * dz * dz + c_t * vz_u * vz_u;
                     let scale = 1.0 + dissipated + (m_s * (vz_s * a.a_s).abs()) + (m_u * (vz_u * a.a_u).abs());
