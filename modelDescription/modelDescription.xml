@@ -162,6 +162,7 @@
     <!-- 61 --><ScalarVariable name="z_susp_rms" valueReference="59" causality="output" variability="continuous" description="r.m.s. suspension stroke (working space) over the window"><Real unit="m"/></ScalarVariable>
     <!-- 62 --><ScalarVariable name="liftOffFraction" valueReference="60" causality="output" variability="continuous" description="Share of the window during which the tyre was off the road"><Real unit="1"/></ScalarVariable>
     <!-- 63 --><ScalarVariable name="evaluationTime" valueReference="61" causality="output" variability="continuous" description="Length of the evaluation window so far"><Real unit="s"/></ScalarVariable>
+    <!-- 64 --><ScalarVariable name="evaluation" valueReference="63" causality="parameter" variability="fixed" description="If false, the Wk filter and the running statistics are not computed (a_w, a_wb, DLC and the other statistics stay 0): for co-simulations that need only the motion and forces"><Boolean start="true"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>

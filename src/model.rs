@@ -98,6 +98,8 @@ struct Config {
     max_step: f64,
     start_time: f64,
     evaluation_start: f64,
+    /// Wk filter and statistics on (parameter `evaluation`).
+    evaluate: bool,
 }
 
 /// The external road over one communication step: the inputs at the step's start and their
@@ -167,15 +169,25 @@ impl Config {
             vz_u: y[VZ_U],
         };
         let acc = self.car.accelerations(&mech, road)?;
-        let mut filter = [0.0; WK_STATES];
-        filter.copy_from_slice(&y.as_slice()[WK..WK + WK_STATES]);
-        let mut dfilter = [0.0; WK_STATES];
-        let a_w = self.wk.derivative(&filter, acc.a_s, &mut dfilter);
         let mut dy = State::zeros();
         dy[Z_S] = y[VZ_S];
         dy[VZ_S] = acc.a_s;
         dy[Z_U] = y[VZ_U];
         dy[VZ_U] = acc.a_u;
+        if !self.evaluate {
+            return Ok((
+                dy,
+                Instant {
+                    acc,
+                    road,
+                    a_w: 0.0,
+                },
+            ));
+        }
+        let mut filter = [0.0; WK_STATES];
+        filter.copy_from_slice(&y.as_slice()[WK..WK + WK_STATES]);
+        let mut dfilter = [0.0; WK_STATES];
+        let a_w = self.wk.derivative(&filter, acc.a_s, &mut dfilter);
         dy.as_mut_slice()[WK..WK + WK_STATES].copy_from_slice(&dfilter);
         if in_window {
             let a_w2 = a_w * a_w;
@@ -485,6 +497,7 @@ impl Model {
             max_step: p.maxSolverStep,
             start_time: self.start_time,
             evaluation_start: self.start_time + p.evaluationStart,
+            evaluate: p.evaluation,
         };
         let q0 = config
             .road_at(self.start_time, &self.external_road(self.start_time))
@@ -513,6 +526,16 @@ impl Model {
     /// Advances to `t_end` (the importer's communication point, so that its clock and ours do
     /// not drift apart by rounding). Returns the number of substeps taken.
     pub fn do_step_to(&mut self, t_end: f64) -> Result<usize, ModelError> {
+        #[cfg(feature = "trivial-model")]
+        {
+            // Benchmark reference only (cargo feature `trivial-model`): one state, x' = -x,
+            // solved exactly, through the same FMI layer, to measure the importer's own cost.
+            self.sim.y[Z_S] *= (self.sim.time - t_end).exp();
+            self.sim.time = t_end;
+            self.variables.outputs.z_s = self.sim.y[Z_S];
+            return Ok(1);
+        }
+        #[allow(unreachable_code)]
         let config = self.config.take().ok_or(ModelError::NotInitialized)?;
         let external = self.external_road(self.sim.time);
         let result = self

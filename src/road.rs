@@ -107,10 +107,12 @@ impl fmt::Display for RoadError {
 #[derive(Debug, PartialEq)]
 pub struct RoadProfile {
     dx: f64,
+    inv_dx: f64,
     length: f64,
-    // f32 nodes: 1e-7 relative rounding is far below any road measurement, and halves memory.
-    elevation: Vec<f32>,
-    slope: Vec<f32>,
+    /// Per node: q and dq/dx * dx (the Hermite tangent), side by side so one sample touches one
+    /// cache line; one extra node repeats the first, so the cell after the last needs no wrap.
+    /// f32: 1e-7 relative rounding is far below any road measurement, and halves memory.
+    nodes: Vec<[f32; 2]>,
     /// True if the requested length did not fit in `MAX_NODES`: the road repeats earlier.
     pub truncated: bool,
     /// Harmonics actually superposed (N, or the number of FFT bins in the band if fewer).
@@ -201,11 +203,17 @@ impl RoadProfile {
         let fft = FftPlannerScalar::new().plan_fft_inverse(nodes);
         fft.process(&mut spectrum);
         fft.process(&mut derivative);
+        let mut grid: Vec<[f32; 2]> = spectrum
+            .iter()
+            .zip(&derivative)
+            .map(|(q, d)| [q.im as f32, (d.im * dx) as f32])
+            .collect();
+        grid.push(grid[0]);
         Ok(RoadProfile {
             dx,
+            inv_dx: 1.0 / dx,
             length,
-            elevation: spectrum.iter().map(|c| c.im as f32).collect(),
-            slope: derivative.iter().map(|c| c.im as f32).collect(),
+            nodes: grid,
             truncated,
             harmonics,
         })
@@ -214,23 +222,25 @@ impl RoadProfile {
     /// Elevation q (m) and slope dq/dx at distance `x` (periodic with `length()`).
     #[inline]
     pub fn sample(&self, x: f64) -> (f64, f64) {
-        let nodes = self.elevation.len();
         // The drive normally stays inside one period: no modulo needed.
         let x = if (0.0..self.length).contains(&x) {
             x
         } else {
             x.rem_euclid(self.length)
         };
-        let position = x / self.dx;
+        let position = x * self.inv_dx;
         // position >= 0, so truncation is floor (and much cheaper without SSE4.1's roundsd).
-        let cell = position as usize;
+        let cell = (position as usize).min(self.nodes.len() - 2);
         let t = position - cell as f64;
-        let i = cell.min(nodes - 1);
-        let j = if i + 1 == nodes { 0 } else { i + 1 };
-        let (q0, q1) = (f64::from(self.elevation[i]), f64::from(self.elevation[j]));
-        let (m0, m1) = (
-            f64::from(self.slope[i]) * self.dx,
-            f64::from(self.slope[j]) * self.dx,
+        let (a, b) = match self.nodes.get(cell..cell + 2) {
+            Some([a, b]) => (*a, *b),
+            _ => return (0.0, 0.0), // unreachable: cell + 1 < nodes.len()
+        };
+        let (q0, m0, q1, m1) = (
+            f64::from(a[0]),
+            f64::from(a[1]),
+            f64::from(b[0]),
+            f64::from(b[1]),
         );
         // Cubic Hermite basis on [0, 1] and its derivative.
         let t2 = t * t;
@@ -239,11 +249,19 @@ impl RoadProfile {
             + (t3 - 2.0 * t2 + t) * m0
             + (-2.0 * t3 + 3.0 * t2) * q1
             + (t3 - t2) * m1;
-        let dq_dt = (6.0 * t2 - 6.0 * t) * q0
+        let dq_dt = (6.0 * t2 - 6.0 * t) * (q0 - q1)
             + (3.0 * t2 - 4.0 * t + 1.0) * m0
-            + (-6.0 * t2 + 6.0 * t) * q1
             + (3.0 * t2 - 2.0 * t) * m1;
-        (q, dq_dt / self.dx)
+        (q, dq_dt * self.inv_dx)
+    }
+
+    /// Elevation at the grid nodes (for tests).
+    #[cfg(test)]
+    fn elevations(&self) -> Vec<f64> {
+        self.nodes[..self.nodes.len() - 1]
+            .iter()
+            .map(|n| f64::from(n[0]))
+            .collect()
     }
 
     pub fn length(&self) -> f64 {
@@ -255,13 +273,12 @@ impl RoadProfile {
     }
 
     pub fn nodes(&self) -> usize {
-        self.elevation.len()
+        self.nodes.len() - 1
     }
 
     /// Heap and inline memory of this profile, bytes.
     pub fn memory_bytes(&self) -> usize {
-        std::mem::size_of::<Self>()
-            + (self.elevation.capacity() + self.slope.capacity()) * std::mem::size_of::<f32>()
+        std::mem::size_of::<Self>() + self.nodes.capacity() * std::mem::size_of::<[f32; 2]>()
     }
 }
 
@@ -308,13 +325,8 @@ mod tests {
 
     fn check_variance(road: &RoadProfile) {
         let n = road.nodes() as f64;
-        let var: f64 = road
-            .elevation
-            .iter()
-            .map(|&q| f64::from(q) * f64::from(q))
-            .sum::<f64>()
-            / n;
-        let mean: f64 = road.elevation.iter().map(|&q| f64::from(q)).sum::<f64>() / n;
+        let var: f64 = road.elevations().iter().map(|q| q * q).sum::<f64>() / n;
+        let mean: f64 = road.elevations().iter().sum::<f64>() / n;
         let expected = band_variance(class_gd_n0(1), 0.011, 2.83);
         // Over the whole period the harmonics are orthogonal: the sum of A^2/2 is exact.
         assert!((var / expected - 1.0).abs() < 1e-6, "{var} vs {expected}");
@@ -372,7 +384,7 @@ mod tests {
         let b = RoadProfile::generate(&spec(1, 11)).unwrap();
         let c = RoadProfile::generate(&spec(1, 12)).unwrap();
         assert_eq!(a, b);
-        assert_ne!(a.elevation, c.elevation);
+        assert_ne!(a.elevations(), c.elevations());
         let handles: Vec<_> = (0..4)
             .map(|_| std::thread::spawn(|| RoadProfile::generate(&spec(1, 11)).unwrap()))
             .collect();
@@ -385,12 +397,7 @@ mod tests {
     fn each_class_doubles_the_rms() {
         let rms = |class| {
             let r = RoadProfile::generate(&spec(class, 5)).unwrap();
-            (r.elevation
-                .iter()
-                .map(|&q| f64::from(q) * f64::from(q))
-                .sum::<f64>()
-                / r.nodes() as f64)
-                .sqrt()
+            (r.elevations().iter().map(|q| q * q).sum::<f64>() / r.nodes() as f64).sqrt()
         };
         for class in 0..7 {
             assert!((rms(class + 1) / rms(class) - 2.0).abs() < 1e-6);

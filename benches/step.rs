@@ -1,0 +1,177 @@
+//! Cost of one fmi2DoStep(1 ms) through the C ABI in several configurations, of a minimal
+//! hand-written loop of the same linear physics without any FMI layer, and of the road per
+//! sample for 100, 1,000 and 10,000 harmonics. `scripts/bench.sh` runs this and prints ratios.
+
+use std::ffi::CString;
+use std::hint::black_box;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use fmi::fmi2::binding::{fmi2CallbackFunctions, fmi2Component};
+use quarter_car_air_suspension::fmi2::{
+    fmi2DoStep, fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2FreeInstance,
+    fmi2Instantiate, fmi2SetBoolean, fmi2SetInteger, fmi2SetupExperiment,
+};
+use quarter_car_air_suspension::model_description::{GUID, vr};
+use quarter_car_air_suspension::road::{RoadProfile, RoadSpec, class_gd_n0};
+
+const H: f64 = 1e-3;
+
+struct Instance {
+    c: fmi2Component,
+    t: f64,
+    _callbacks: Box<fmi2CallbackFunctions>,
+}
+
+impl Instance {
+    /// roadSource: 1 internal, 2 external; airSpring: 1 nonlinear, 2 linear.
+    fn new(road_source: i32, air_spring: i32, evaluation: bool) -> Self {
+        let callbacks = Box::new(fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        });
+        let name = CString::new("bench").unwrap();
+        let guid = CString::new(GUID).unwrap();
+        unsafe {
+            let c = fmi2Instantiate(
+                name.as_ptr(),
+                1,
+                guid.as_ptr(),
+                c"".as_ptr(),
+                &*callbacks,
+                0,
+                0,
+            );
+            assert!(!c.is_null());
+            fmi2SetInteger(
+                c,
+                [vr::roadSource, vr::airSpring].as_ptr(),
+                2,
+                [road_source, air_spring].as_ptr(),
+            );
+            fmi2SetBoolean(
+                c,
+                [vr::evaluation].as_ptr(),
+                1,
+                [i32::from(evaluation)].as_ptr(),
+            );
+            // No stop time: a 10 km road, driven round and round.
+            fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0);
+            fmi2EnterInitializationMode(c);
+            assert_eq!(fmi2ExitInitializationMode(c), 0);
+            Instance {
+                c,
+                t: 0.0,
+                _callbacks: callbacks,
+            }
+        }
+    }
+
+    fn step(&mut self) {
+        let status = unsafe { fmi2DoStep(self.c, self.t, H, 1) };
+        debug_assert_eq!(status, 0);
+        self.t += H;
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        unsafe { fmi2FreeInstance(self.c) }
+    }
+}
+
+/// The same linear quarter car (Table 2, eq. 8 stiffness), RK4 at 1 ms, written directly:
+/// the floor of what one step of this physics can cost.
+struct HandWritten {
+    y: [f64; 4],
+    q: f64,
+}
+
+impl HandWritten {
+    const M_S: f64 = 4871.0;
+    const M_U: f64 = 1554.0;
+    const C: f64 = 25539.0;
+    const K_T: f64 = 1.7933e6;
+    const C_T: f64 = 2414.0;
+    const K: f64 = 1.4 * (2.865e6 + 1e5) * 0.0906 * 0.0906 / 0.0333;
+
+    fn rhs(&self, y: &[f64; 4]) -> [f64; 4] {
+        let [z_s, v_s, z_u, v_u] = *y;
+        let f = Self::K * (z_u - z_s) + Self::C * (v_u - v_s);
+        let f_t = Self::K_T * (self.q - z_u) - Self::C_T * v_u;
+        [v_s, f / Self::M_S, v_u, (f_t - f) / Self::M_U]
+    }
+
+    fn step(&mut self) {
+        let y = self.y;
+        let add = |a: &[f64; 4], b: &[f64; 4], s: f64| {
+            [
+                a[0] + s * b[0],
+                a[1] + s * b[1],
+                a[2] + s * b[2],
+                a[3] + s * b[3],
+            ]
+        };
+        let k1 = self.rhs(&y);
+        let k2 = self.rhs(&add(&y, &k1, H / 2.0));
+        let k3 = self.rhs(&add(&y, &k2, H / 2.0));
+        let k4 = self.rhs(&add(&y, &k3, H));
+        for i in 0..4 {
+            self.y[i] += H / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+}
+
+fn do_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("doStep_1ms");
+    let configs = [
+        ("default", 1, 1, true),
+        ("linear_spring", 1, 2, true),
+        ("external_road", 2, 1, true),
+        ("evaluation_off", 1, 1, false),
+        ("all_off", 2, 2, false),
+    ];
+    for (name, road, spring, evaluation) in configs {
+        let mut instance = Instance::new(road, spring, evaluation);
+        group.bench_function(name, |b| b.iter(|| instance.step()));
+    }
+    let mut hand = HandWritten {
+        y: [0.0; 4],
+        q: 0.01,
+    };
+    group.bench_function("hand_written_linear", |b| {
+        b.iter(|| {
+            hand.step();
+            black_box(&hand.y);
+        })
+    });
+    group.finish();
+}
+
+fn road_sample(c: &mut Criterion) {
+    let mut group = c.benchmark_group("road_sample");
+    for harmonics in [100usize, 1_000, 10_000] {
+        let road = RoadProfile::generate(&RoadSpec {
+            gd_n0: class_gd_n0(1),
+            n_min: 0.011,
+            n_max: 2.83,
+            harmonics,
+            seed: 1,
+            length: 4000.0,
+        })
+        .unwrap();
+        let mut x = 0.0;
+        group.bench_with_input(BenchmarkId::from_parameter(harmonics), &road, |b, road| {
+            b.iter(|| {
+                x += 0.02;
+                black_box(road.sample(black_box(x)))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, do_step, road_sample);
+criterion_main!(benches);
