@@ -203,11 +203,13 @@ impl RoadProfile {
         let fft = FftPlannerScalar::new().plan_fft_inverse(nodes);
         fft.process(&mut spectrum);
         fft.process(&mut derivative);
-        let mut grid: Vec<[f32; 2]> = spectrum
-            .iter()
-            .zip(&derivative)
-            .map(|(q, d)| [q.im as f32, (d.im * dx) as f32])
-            .collect();
+        let mut grid: Vec<[f32; 2]> = Vec::with_capacity(nodes + 1);
+        grid.extend(
+            spectrum
+                .iter()
+                .zip(&derivative)
+                .map(|(q, d)| [q.im as f32, (d.im * dx) as f32]),
+        );
         grid.push(grid[0]);
         Ok(RoadProfile {
             dx,
@@ -407,7 +409,7 @@ mod tests {
     #[test]
     fn memory_is_bounded_and_reported() {
         let r = RoadProfile::generate(&spec(1, 1)).unwrap();
-        assert!(r.memory_bytes() <= 4 << 20, "{}", r.memory_bytes());
+        assert!(r.memory_bytes() <= (2 << 20) + 256, "{}", r.memory_bytes());
         let huge = RoadProfile::generate(&RoadSpec {
             length: 1e7,
             ..spec(1, 1)
