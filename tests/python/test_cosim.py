@@ -232,3 +232,12 @@ def test_two_axle_composition(fmu_path):
     assert rel(front["a_wb"], rear["a_wb"]) < 0.15 and rel(front["DLC"], rear["DLC"]) < 0.15
     # The NumPy road has the ISO 8608 class B variance.
     assert rel(r["road"].rms(), np.sqrt(64e-6 * 0.01 * (1 / 0.011 - 1 / 2.83))) < 1e-6
+
+
+def test_default_substep_is_converged_against_a_16_times_finer_one(simulate):
+    """The convergence study of scripts/convergence.py, shortened: 1 ms against 1/16 ms."""
+    default = simulate(stop_time=60.0, output_interval=60.0, outputs=["a_wb", "DLC", "z_susp_rms"])
+    fine = simulate(stop_time=60.0, output_interval=60.0, outputs=["a_wb", "DLC", "z_susp_rms"],
+                    maxSolverStep=1e-3 / 16)
+    for name in ["a_wb", "DLC", "z_susp_rms"]:
+        assert rel(last(default, name), last(fine, name)) < 1e-3, name

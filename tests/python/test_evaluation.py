@@ -160,3 +160,13 @@ def test_linear_model_scales_with_the_square_root_of_gd(simulate):
     for name in ["a_wb", "DLC", "z_susp_rms"]:
         assert rel(last(runs[1], name), 2 * last(runs[0], name)) < 1e-9
         assert rel(last(runs[2], name), 2 * last(runs[1], name)) < 1e-9
+
+
+def test_evaluation_off_leaves_the_motion_unchanged(simulate):
+    names = ["z_s", "z_u", "a_s", "F_t", "a_w", "a_wb", "DLC", "VDV"]
+    on = simulate(stop_time=20.0, output_interval=0.5, outputs=names)
+    off = simulate(stop_time=20.0, output_interval=0.5, outputs=names, evaluation=False)
+    for name in ["z_s", "z_u", "a_s", "F_t"]:
+        assert np.array_equal(on[name], off[name]), name
+    for name in ["a_w", "a_wb", "DLC", "VDV"]:
+        assert np.all(off[name] == 0.0) and np.any(on[name] != 0.0), name
