@@ -493,134 +493,85 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
         "\n#[allow(clippy::match_single_binding)]\nimpl Variables {{"
     )
     .unwrap();
-    // Real
-    writeln!(
-        o,
-        "    /// Value of a Real variable, `None` for an unknown value reference."
-    )
-    .unwrap();
-    writeln!(o, "    pub fn get_real(&self, value_reference: u32) -> Option<f64> {{ match value_reference {{").unwrap();
-    for v in vars.iter().filter(|v| v.type_name == "Real") {
-        writeln!(o, "        {} => Some({}),", v.vr, field_of(v)).unwrap();
+    let is_integer = |v: &Variable| v.type_name == "Integer" || v.type_name == "Enumeration";
+    let getters: [(&str, &str, &dyn Fn(&Variable) -> bool); 3] = [
+        ("real", "f64", &|v| v.type_name == "Real"),
+        ("integer", "i32", &is_integer),
+        ("boolean", "bool", &|v| v.type_name == "Boolean"),
+    ];
+    for (kind, ty, include) in getters {
+        writeln!(
+            o,
+            "    /// Value of a {kind} variable, `None` for an unknown value reference."
+        )
+        .unwrap();
+        writeln!(o, "    pub fn get_{kind}(&self, value_reference: u32) -> Option<{ty}> {{ match value_reference {{").unwrap();
+        for v in vars.iter().filter(|v| include(v)) {
+            let cast = if v.type_name == "Enumeration" {
+                " as i32"
+            } else {
+                ""
+            };
+            writeln!(o, "        {} => Some({}{cast}),", v.vr, field_of(v)).unwrap();
+        }
+        writeln!(o, "        _ => None }} }}").unwrap();
     }
-    writeln!(o, "        _ => None }} }}").unwrap();
-    writeln!(o, "    /// Writes a settable Real variable (parameter or input); false if there is none with this reference.").unwrap();
-    writeln!(o, "    pub fn set_real(&mut self, value_reference: u32, value: f64) -> bool {{ match value_reference {{").unwrap();
-    for v in vars.iter().filter(|v| v.type_name == "Real" && settable(v)) {
-        writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
-    }
-    writeln!(o, "        _ => false }} }}").unwrap();
-    // Integer + Enumeration
-    writeln!(o, "    /// Value of an Integer or Enumeration variable.").unwrap();
-    writeln!(o, "    pub fn get_integer(&self, value_reference: u32) -> Option<i32> {{ match value_reference {{").unwrap();
-    for v in vars
-        .iter()
-        .filter(|v| v.type_name == "Integer" || v.type_name == "Enumeration")
-    {
-        let cast = if v.type_name == "Enumeration" {
-            " as i32"
-        } else {
-            ""
-        };
-        writeln!(o, "        {} => Some({}{cast}),", v.vr, field_of(v)).unwrap();
-    }
-    writeln!(o, "        _ => None }} }}").unwrap();
-    writeln!(o, "    /// Writes a settable Integer/Enumeration variable; `Err(())` for a value that is no enumeration item,").unwrap();
-    writeln!(
-        o,
-        "    /// `Ok(false)` if there is no settable variable with this reference."
-    )
-    .unwrap();
-    writeln!(o, "    #[allow(clippy::result_unit_err)]").unwrap();
-    writeln!(o, "    pub fn set_integer(&mut self, value_reference: u32, value: i32) -> Result<bool, ()> {{ match value_reference {{").unwrap();
-    for v in vars
-        .iter()
-        .filter(|v| (v.type_name == "Integer" || v.type_name == "Enumeration") && settable(v))
-    {
-        if v.type_name == "Enumeration" {
-            let t = v.declared_type.as_ref().expect("declared type");
+    // Writers: `set_*` for what an importer may set (parameters, inputs), `restore_*` for every
+    // variable (restoring a serialized FMU state).
+    let everything = |_: &Variable| true;
+    let writers: [(&str, &str, &dyn Fn(&Variable) -> bool); 2] = [
+        ("set", "a settable (parameter or input)", &settable),
+        ("restore", "any", &everything),
+    ];
+    for (prefix, which, include) in writers {
+        writeln!(
+            o,
+            "    /// Writes {which} Real variable; false if there is none with this reference."
+        )
+        .unwrap();
+        writeln!(o, "    pub fn {prefix}_real(&mut self, value_reference: u32, value: f64) -> bool {{ match value_reference {{").unwrap();
+        for v in vars.iter().filter(|v| v.type_name == "Real" && include(v)) {
+            writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
+        }
+        writeln!(o, "        _ => false }} }}").unwrap();
+        writeln!(
+            o,
+            "    /// Writes {which} Integer/Enumeration variable: `Err(())` for a value that is no"
+        )
+        .unwrap();
+        writeln!(o, "    /// enumeration item, `Ok(false)` if there is no such variable with this reference.").unwrap();
+        writeln!(o, "    #[allow(clippy::result_unit_err)]").unwrap();
+        writeln!(o, "    pub fn {prefix}_integer(&mut self, value_reference: u32, value: i32) -> Result<bool, ()> {{ match value_reference {{").unwrap();
+        for v in vars.iter().filter(|v| is_integer(v) && include(v)) {
+            let value = match &v.declared_type {
+                Some(t) if v.type_name == "Enumeration" => {
+                    format!("{t}::from_i32(value).ok_or(())?")
+                }
+                _ => "value".to_string(),
+            };
             writeln!(
                 o,
-                "        {} => {{ {} = {t}::from_i32(value).ok_or(())?; Ok(true) }}",
-                v.vr,
-                field_of(v)
-            )
-            .unwrap();
-        } else {
-            writeln!(
-                o,
-                "        {} => {{ {} = value; Ok(true) }}",
+                "        {} => {{ {} = {value}; Ok(true) }}",
                 v.vr,
                 field_of(v)
             )
             .unwrap();
         }
-    }
-    writeln!(o, "        _ => Ok(false) }} }}").unwrap();
-    // Boolean
-    writeln!(o, "    /// Value of a Boolean variable.").unwrap();
-    writeln!(o, "    pub fn get_boolean(&self, value_reference: u32) -> Option<bool> {{ match value_reference {{").unwrap();
-    for v in vars.iter().filter(|v| v.type_name == "Boolean") {
-        writeln!(o, "        {} => Some({}),", v.vr, field_of(v)).unwrap();
-    }
-    writeln!(o, "        _ => None }} }}").unwrap();
-    writeln!(
-        o,
-        "    /// Writes a settable Boolean variable; false if there is none with this reference."
-    )
-    .unwrap();
-    writeln!(o, "    pub fn set_boolean(&mut self, value_reference: u32, value: bool) -> bool {{ match value_reference {{").unwrap();
-    for v in vars
-        .iter()
-        .filter(|v| v.type_name == "Boolean" && settable(v))
-    {
-        writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
-    }
-    writeln!(o, "        _ => false }} }}").unwrap();
-    // Restorers for FMU-state deserialization: every variable, whatever its causality.
-    writeln!(
-        o,
-        "    /// Writes any Real variable (for restoring a serialized FMU state)."
-    )
-    .unwrap();
-    writeln!(o, "    pub fn restore_real(&mut self, value_reference: u32, value: f64) -> bool {{ match value_reference {{").unwrap();
-    for v in vars.iter().filter(|v| v.type_name == "Real") {
-        writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
-    }
-    writeln!(o, "        _ => false }} }}").unwrap();
-    writeln!(o, "    /// Writes any Integer/Enumeration variable; `Err(())` for a value that is no enumeration item.").unwrap();
-    writeln!(o, "    #[allow(clippy::result_unit_err)]").unwrap();
-    writeln!(o, "    pub fn restore_integer(&mut self, value_reference: u32, value: i32) -> Result<bool, ()> {{ match value_reference {{").unwrap();
-    for v in vars
-        .iter()
-        .filter(|v| v.type_name == "Integer" || v.type_name == "Enumeration")
-    {
-        if v.type_name == "Enumeration" {
-            let t = v.declared_type.as_ref().expect("declared type");
-            writeln!(
-                o,
-                "        {} => {{ {} = {t}::from_i32(value).ok_or(())?; Ok(true) }}",
-                v.vr,
-                field_of(v)
-            )
-            .unwrap();
-        } else {
-            writeln!(
-                o,
-                "        {} => {{ {} = value; Ok(true) }}",
-                v.vr,
-                field_of(v)
-            )
-            .unwrap();
+        writeln!(o, "        _ => Ok(false) }} }}").unwrap();
+        writeln!(
+            o,
+            "    /// Writes {which} Boolean variable; false if there is none with this reference."
+        )
+        .unwrap();
+        writeln!(o, "    pub fn {prefix}_boolean(&mut self, value_reference: u32, value: bool) -> bool {{ match value_reference {{").unwrap();
+        for v in vars
+            .iter()
+            .filter(|v| v.type_name == "Boolean" && include(v))
+        {
+            writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
         }
+        writeln!(o, "        _ => false }} }}").unwrap();
     }
-    writeln!(o, "        _ => Ok(false) }} }}").unwrap();
-    writeln!(o, "    /// Writes any Boolean variable.").unwrap();
-    writeln!(o, "    pub fn restore_boolean(&mut self, value_reference: u32, value: bool) -> bool {{ match value_reference {{").unwrap();
-    for v in vars.iter().filter(|v| v.type_name == "Boolean") {
-        writeln!(o, "        {} => {{ {} = value; true }}", v.vr, field_of(v)).unwrap();
-    }
-    writeln!(o, "        _ => false }} }}").unwrap();
     writeln!(o, "}}").unwrap();
     o
 }

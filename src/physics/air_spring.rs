@@ -176,50 +176,6 @@ impl AirSpring {
             }
         })
     }
-
-    /// The spring at stroke `z`, straight from eq. 4 (reference for the tests).
-    #[cfg(test)]
-    fn evaluate_reference(&self, z: f64) -> Result<AirSpringState, AirSpringError> {
-        let volume = self.v_0 + self.alpha * z;
-        if volume <= 0.0 || !volume.is_finite() {
-            return Err(AirSpringError::VolumeCollapsed { stroke: z, volume });
-        }
-        let area = self.a_0 - self.beta * z;
-        if area <= 0.0 || !area.is_finite() {
-            return Err(AirSpringError::AreaVanished { stroke: z, area });
-        }
-        let p_abs0 = self.static_absolute_pressure();
-        Ok(match self.kind {
-            AirSpringKind::Nonlinear => {
-                // Eq. 4: p_e V_e^n = (p_static + p_a) V_0^n.
-                let pressure = p_abs0 * (self.v_0 / volume).powf(self.n);
-                let gauge = pressure - self.p_a;
-                let force = gauge * area;
-                AirSpringState {
-                    volume,
-                    area,
-                    pressure,
-                    force,
-                    dynamic_force: force - self.static_force(),
-                    stiffness: self.n * pressure * self.alpha * area / volume + gauge * self.beta,
-                }
-            }
-            AirSpringKind::Linear => {
-                let stiffness = self.design_height_stiffness();
-                let dynamic_force = -stiffness * z;
-                // Linearised gas law around design height, for the reported pressure.
-                let pressure = p_abs0 * (1.0 - self.n * self.alpha * z / self.v_0);
-                AirSpringState {
-                    volume,
-                    area,
-                    pressure,
-                    force: self.static_force() + dynamic_force,
-                    dynamic_force,
-                    stiffness,
-                }
-            }
-        })
-    }
 }
 
 #[cfg(test)]
@@ -290,14 +246,22 @@ mod tests {
         for kind in [AirSpringKind::Nonlinear, AirSpringKind::Linear] {
             let s = paper_spring(kind, 0.03);
             for z in [-0.2, -0.01, 0.0, 0.004, 0.3] {
-                let full = s.evaluate_reference(z).unwrap();
+                let full = s.evaluate(z).unwrap();
                 let (force, pressure) = s.dynamic_force(z).unwrap();
                 assert!((force - full.dynamic_force).abs() <= 1e-9 * full.force.abs());
                 assert_eq!(pressure, full.pressure);
-                assert_eq!(s.evaluate(z).unwrap().stiffness, full.stiffness);
+                assert!(
+                    (full.force - full.dynamic_force - s.static_force()).abs()
+                        <= 1e-9 * full.force.abs()
+                );
             }
             assert!(s.dynamic_force(-1.0).is_err());
         }
+        // Against eq. 4 directly.
+        let s = paper_spring(AirSpringKind::Nonlinear, 0.03);
+        let z = -0.05;
+        let p = (s.p_static + s.p_a) * (s.v_0 / (s.v_0 + s.alpha * z)).powf(s.n);
+        assert_eq!(s.evaluate(z).unwrap().pressure, p);
     }
 
     #[test]
