@@ -250,6 +250,9 @@ fn check(p: &Parsed) {
     );
 }
 
+/// Which variables a generated accessor covers.
+type Filter = dyn Fn(&Variable) -> bool;
+
 fn rust_type(v: &Variable) -> String {
     match v.type_name.as_str() {
         "Real" => "f64".into(),
@@ -494,7 +497,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
     )
     .unwrap();
     let is_integer = |v: &Variable| v.type_name == "Integer" || v.type_name == "Enumeration";
-    let getters: [(&str, &str, &dyn Fn(&Variable) -> bool); 3] = [
+    let getters: [(&str, &str, &Filter); 3] = [
         ("real", "f64", &|v| v.type_name == "Real"),
         ("integer", "i32", &is_integer),
         ("boolean", "bool", &|v| v.type_name == "Boolean"),
@@ -519,7 +522,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
     // Writers: `set_*` for what an importer may set (parameters, inputs), `restore_*` for every
     // variable (restoring a serialized FMU state).
     let everything = |_: &Variable| true;
-    let writers: [(&str, &str, &dyn Fn(&Variable) -> bool); 2] = [
+    let writers: [(&str, &str, &Filter); 2] = [
         ("set", "a settable (parameter or input)", &settable),
         ("restore", "any", &everything),
     ];
