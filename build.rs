@@ -41,6 +41,8 @@ struct Variable {
     min: Option<String>,
     max: Option<String>,
     unit: Option<String>,
+    /// For a state derivative: the index of its state.
+    derivative: Option<usize>,
 }
 
 fn attrs(e: &BytesStart) -> BTreeMap<String, String> {
@@ -63,6 +65,7 @@ struct Parsed {
     variables: Vec<Variable>,
     outputs: Vec<usize>,
     initial_unknowns: Vec<usize>,
+    derivatives: Vec<usize>,
     log_categories: Vec<String>,
 }
 
@@ -73,6 +76,7 @@ fn parse(xml: &str) -> Parsed {
     let mut variables: Vec<Variable> = Vec::new();
     let mut outputs = Vec::new();
     let mut initial_unknowns = Vec::new();
+    let mut derivatives = Vec::new();
     let mut log_categories = Vec::new();
     let mut model_identifier = String::new();
     let mut current_simple_type: Option<String> = None;
@@ -147,6 +151,7 @@ fn parse(xml: &str) -> Parsed {
                     min: None,
                     max: None,
                     unit: None,
+                    derivative: None,
                 };
                 assert!(
                     !var.description.is_empty(),
@@ -166,6 +171,9 @@ fn parse(xml: &str) -> Parsed {
                 var.min = a.get("min").cloned();
                 var.max = a.get("max").cloned();
                 var.unit = a.get("unit").cloned();
+                var.derivative = a
+                    .get("derivative")
+                    .map(|d| d.parse().expect("derivative must be an index"));
             }
             "Outputs" | "InitialUnknowns" | "Derivatives" => section = name.clone(),
             "Unknown" => {
@@ -175,6 +183,7 @@ fn parse(xml: &str) -> Parsed {
                 match section.as_str() {
                     "Outputs" => outputs.push(index),
                     "InitialUnknowns" => initial_unknowns.push(index),
+                    "Derivatives" => derivatives.push(index),
                     _ => {}
                 }
             }
@@ -187,6 +196,7 @@ fn parse(xml: &str) -> Parsed {
         variables,
         outputs,
         initial_unknowns,
+        derivatives,
         log_categories,
     }
 }
@@ -213,7 +223,8 @@ fn check(p: &Parsed) {
                 "unknown declaredType {t}"
             );
         }
-        let needs_start = matches!(v.causality.as_str(), "parameter" | "input");
+        let needs_start = matches!(v.causality.as_str(), "parameter" | "input")
+            || v.initial.as_deref() == Some("exact");
         assert_eq!(
             needs_start,
             v.start.is_some(),
@@ -231,22 +242,47 @@ fn check(p: &Parsed) {
         outputs, p.outputs,
         "ModelStructure/Outputs must list every output, in order"
     );
+    // Derivatives: exactly the variables with a derivative attribute, each of a continuous Real.
+    let mut declared: Vec<usize> = p
+        .variables
+        .iter()
+        .filter(|v| v.derivative.is_some())
+        .map(|v| v.index)
+        .collect();
+    let mut listed = p.derivatives.clone();
+    declared.sort_unstable();
+    listed.sort_unstable();
+    assert_eq!(
+        declared, listed,
+        "ModelStructure/Derivatives must list every variable with a derivative attribute"
+    );
+    for v in p.variables.iter().filter(|v| v.derivative.is_some()) {
+        let state = &p.variables[v.derivative.unwrap_or(0) - 1];
+        assert!(
+            state.type_name == "Real" && state.variability == "continuous",
+            "state of {} is no continuous Real",
+            v.name
+        );
+    }
+    let calculated = |v: &Variable| {
+        matches!(
+            v.initial.as_deref(),
+            None | Some("approx") | Some("calculated")
+        )
+    };
     let expected_initial: Vec<usize> = p
         .variables
         .iter()
         .filter(|v| {
             v.causality == "calculatedParameter"
-                || (v.causality == "output"
-                    && matches!(
-                        v.initial.as_deref(),
-                        None | Some("approx") | Some("calculated")
-                    ))
+                || (v.causality == "output" && calculated(v))
+                || (v.derivative.is_some() && calculated(v))
         })
         .map(|v| v.index)
         .collect();
     assert_eq!(
         expected_initial, p.initial_unknowns,
-        "ModelStructure/InitialUnknowns must list the outputs and calculated parameters, in order"
+        "ModelStructure/InitialUnknowns must list the outputs, calculated parameters and state derivatives, in order"
     );
 }
 
@@ -298,6 +334,15 @@ fn opt_f64(s: &Option<String>) -> String {
         Some(s) => format!("Some({:?})", s.parse::<f64>().expect("min/max")),
         None => "None".into(),
     }
+}
+
+/// A Rust identifier for an FMI name: `der(wk_x1)` becomes `der_wk_x1`.
+fn ident(name: &str) -> String {
+    let mapped: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    mapped.trim_end_matches('_').to_string()
 }
 
 fn camel(s: &str) -> String {
@@ -384,6 +429,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
         ("CalculatedParameters", "calculatedParameter", "calculated"),
         ("Inputs", "input", "inputs"),
         ("Outputs", "output", "outputs"),
+        ("Locals", "local", "locals"),
     ];
     for (ty, causality, _) in groups {
         writeln!(
@@ -406,7 +452,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
                 o,
                 "    /// {}{unit}\n    pub {}: {},",
                 v.description,
-                v.name,
+                ident(&v.name),
                 rust_type(v)
             )
             .unwrap();
@@ -417,7 +463,13 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
         )
         .unwrap();
         for v in vars.iter().filter(|v| v.causality == causality) {
-            writeln!(o, "        {}: {},", v.name, rust_value(v, &p.enums)).unwrap();
+            writeln!(
+                o,
+                "        {}: {},",
+                ident(&v.name),
+                rust_value(v, &p.enums)
+            )
+            .unwrap();
         }
         writeln!(o, "    }} }}\n}}").unwrap();
     }
@@ -438,10 +490,27 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
 
     writeln!(o, "\n/// Value references, named as the variables.\n#[allow(non_upper_case_globals)]\npub mod vr {{").unwrap();
     for v in vars {
-        writeln!(o, "    pub const {}: u32 = {};", v.name, v.vr).unwrap();
+        writeln!(o, "    pub const {}: u32 = {};", ident(&v.name), v.vr).unwrap();
     }
     writeln!(o, "}}").unwrap();
 
+    writeln!(
+        o,
+        "\n/// Continuous states and their derivatives (value references), in the order of"
+    )
+    .unwrap();
+    writeln!(
+        o,
+        "/// ModelStructure/Derivatives: the Model Exchange state vector."
+    )
+    .unwrap();
+    writeln!(o, "pub const STATES: &[(u32, u32)] = &[").unwrap();
+    for &d in &p.derivatives {
+        let der = &vars[d - 1];
+        let state = &vars[der.derivative.unwrap_or(0) - 1];
+        writeln!(o, "    ({}, {}),", state.vr, der.vr).unwrap();
+    }
+    writeln!(o, "];").unwrap();
     writeln!(o, "\npub static VARIABLES: &[VariableInfo] = &[").unwrap();
     for v in vars {
         let base = match v.type_name.as_str() {
@@ -487,7 +556,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
             .find(|g| g.1 == v.causality)
             .map(|g| g.2)
             .unwrap_or("locals");
-        format!("self.{g}.{}", v.name)
+        format!("self.{g}.{}", ident(&v.name))
     };
     let settable = |v: &Variable| matches!(v.causality.as_str(), "parameter" | "input");
 

@@ -16,7 +16,17 @@
   license="MIT OR Apache-2.0"
   generationTool="quarter_car_air_suspension build.rs"
   variableNamingConvention="flat"
-  numberOfEventIndicators="0">
+  numberOfEventIndicators="2">
+
+  <ModelExchange
+    modelIdentifier="QuarterCarAirSuspension"
+    needsExecutionTool="false"
+    completedIntegratorStepNotNeeded="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="true"/>
 
   <CoSimulation
     modelIdentifier="QuarterCarAirSuspension"
@@ -29,7 +39,7 @@
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>
+    providesDirectionalDerivative="true"/>
 
   <UnitDefinitions>
     <Unit name="1"/>
@@ -137,10 +147,10 @@
     <!-- 36 --><ScalarVariable name="dq_in" valueReference="34" causality="input" variability="continuous" description="Rate of the road elevation under the tyre (roadSource = External); held over a communication step, or extrapolated with its derivatives"><Real unit="m/s" start="0"/></ScalarVariable>
     <!-- 37 --><ScalarVariable name="z_s" valueReference="35" causality="output" variability="continuous" description="Body (sprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
     <!-- 38 --><ScalarVariable name="z_u" valueReference="36" causality="output" variability="continuous" description="Axle (unsprung mass) displacement from static equilibrium, up positive"><Real unit="m"/></ScalarVariable>
-    <!-- 39 --><ScalarVariable name="vz_s" valueReference="37" causality="output" variability="continuous" description="Body vertical velocity"><Real unit="m/s"/></ScalarVariable>
-    <!-- 40 --><ScalarVariable name="vz_u" valueReference="38" causality="output" variability="continuous" description="Axle vertical velocity"><Real unit="m/s"/></ScalarVariable>
-    <!-- 41 --><ScalarVariable name="a_s" valueReference="39" causality="output" variability="continuous" description="Body vertical acceleration (eq. 2)"><Real unit="m/s2"/></ScalarVariable>
-    <!-- 42 --><ScalarVariable name="a_u" valueReference="40" causality="output" variability="continuous" description="Axle vertical acceleration (eq. 1)"><Real unit="m/s2"/></ScalarVariable>
+    <!-- 39 --><ScalarVariable name="vz_s" valueReference="37" causality="output" variability="continuous" description="Body vertical velocity (the derivative of z_s)"><Real unit="m/s" derivative="37"/></ScalarVariable>
+    <!-- 40 --><ScalarVariable name="vz_u" valueReference="38" causality="output" variability="continuous" description="Axle vertical velocity (the derivative of z_u)"><Real unit="m/s" derivative="38"/></ScalarVariable>
+    <!-- 41 --><ScalarVariable name="a_s" valueReference="39" causality="output" variability="continuous" description="Body vertical acceleration (eq. 2; the derivative of vz_s)"><Real unit="m/s2" derivative="39"/></ScalarVariable>
+    <!-- 42 --><ScalarVariable name="a_u" valueReference="40" causality="output" variability="continuous" description="Axle vertical acceleration (eq. 1; the derivative of vz_u)"><Real unit="m/s2" derivative="40"/></ScalarVariable>
     <!-- 43 --><ScalarVariable name="z_susp" valueReference="41" causality="output" variability="continuous" description="Suspension stroke z_s - z_u, extension positive"><Real unit="m"/></ScalarVariable>
     <!-- 44 --><ScalarVariable name="V_e" valueReference="42" causality="output" variability="continuous" description="Effective air-bag volume V_0 + alpha z_susp"><Real unit="m3"/></ScalarVariable>
     <!-- 45 --><ScalarVariable name="p_e" valueReference="43" causality="output" variability="continuous" description="Absolute air-bag pressure"><Real unit="Pa"/></ScalarVariable>
@@ -163,42 +173,87 @@
     <!-- 62 --><ScalarVariable name="liftOffFraction" valueReference="60" causality="output" variability="continuous" description="Share of the window during which the tyre was off the road"><Real unit="1"/></ScalarVariable>
     <!-- 63 --><ScalarVariable name="evaluationTime" valueReference="61" causality="output" variability="continuous" description="Length of the evaluation window so far"><Real unit="s"/></ScalarVariable>
     <!-- 64 --><ScalarVariable name="evaluation" valueReference="63" causality="parameter" variability="fixed" description="If false, the Wk filter and the running statistics are not computed (a_w, a_wb, DLC and the other statistics stay 0): for co-simulations that need only the motion and forces"><Boolean start="true"/></ScalarVariable>
+    <!-- 65 --><ScalarVariable name="wk_x1" valueReference="64" causality="local" variability="continuous" initial="exact" description="Wk filter state 1 of section 1 (band-limiting high-pass 0.4 Hz), controllable canonical form (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 66 --><ScalarVariable name="wk_x2" valueReference="65" causality="local" variability="continuous" initial="exact" description="Wk filter state 2 of section 1 (band-limiting high-pass 0.4 Hz), controllable canonical form (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 67 --><ScalarVariable name="wk_x3" valueReference="66" causality="local" variability="continuous" initial="exact" description="Wk filter state 1 of section 2 (band-limiting low-pass 100 Hz), controllable canonical form (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 68 --><ScalarVariable name="wk_x4" valueReference="67" causality="local" variability="continuous" initial="exact" description="Wk filter state 2 of section 2 (band-limiting low-pass 100 Hz), controllable canonical form (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 69 --><ScalarVariable name="wk_x5" valueReference="68" causality="local" variability="continuous" initial="exact" description="Wk filter state 1 of section 3 (acceleration-velocity transition 12.5 Hz), controllable canonical form (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 70 --><ScalarVariable name="wk_x6" valueReference="69" causality="local" variability="continuous" initial="exact" description="Wk filter state 2 of section 3 (acceleration-velocity transition 12.5 Hz), controllable canonical form (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 71 --><ScalarVariable name="wk_x7" valueReference="70" causality="local" variability="continuous" initial="exact" description="Wk filter state 1 of section 4 (upward step 2.37/3.35 Hz), controllable canonical form (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 72 --><ScalarVariable name="wk_x8" valueReference="71" causality="local" variability="continuous" initial="exact" description="Wk filter state 2 of section 4 (upward step 2.37/3.35 Hz), controllable canonical form (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 73 --><ScalarVariable name="int_aw2" valueReference="72" causality="local" variability="continuous" initial="exact" description="Integral of a_w^2 over the evaluation window (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 74 --><ScalarVariable name="int_Ft2" valueReference="73" causality="local" variability="continuous" initial="exact" description="Integral of F_t^2 over the evaluation window (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 75 --><ScalarVariable name="int_z2" valueReference="74" causality="local" variability="continuous" initial="exact" description="Integral of z_susp^2 over the evaluation window (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 76 --><ScalarVariable name="int_aw4" valueReference="75" causality="local" variability="continuous" initial="exact" description="Integral of a_w^4 over the evaluation window (a continuous state in Model Exchange)"><Real start="0"/></ScalarVariable>
+    <!-- 77 --><ScalarVariable name="int_off" valueReference="76" causality="local" variability="continuous" initial="exact" description="Time without tyre contact in the evaluation window (a continuous state in Model Exchange)"><Real start="0" unit="s"/></ScalarVariable>
+    <!-- 78 --><ScalarVariable name="der(wk_x1)" valueReference="77" causality="local" variability="continuous" initial="calculated" description="Time derivative of wk_x1"><Real derivative="65"/></ScalarVariable>
+    <!-- 79 --><ScalarVariable name="der(wk_x2)" valueReference="78" causality="local" variability="continuous" initial="calculated" description="Time derivative of wk_x2"><Real derivative="66"/></ScalarVariable>
+    <!-- 80 --><ScalarVariable name="der(wk_x3)" valueReference="79" causality="local" variability="continuous" initial="calculated" description="Time derivative of wk_x3"><Real derivative="67"/></ScalarVariable>
+    <!-- 81 --><ScalarVariable name="der(wk_x4)" valueReference="80" causality="local" variability="continuous" initial="calculated" description="Time derivative of wk_x4"><Real derivative="68"/></ScalarVariable>
+    <!-- 82 --><ScalarVariable name="der(wk_x5)" valueReference="81" causality="local" variability="continuous" initial="calculated" description="Time derivative of wk_x5"><Real derivative="69"/></ScalarVariable>
+    <!-- 83 --><ScalarVariable name="der(wk_x6)" valueReference="82" causality="local" variability="continuous" initial="calculated" description="Time derivative of wk_x6"><Real derivative="70"/></ScalarVariable>
+    <!-- 84 --><ScalarVariable name="der(wk_x7)" valueReference="83" causality="local" variability="continuous" initial="calculated" description="Time derivative of wk_x7"><Real derivative="71"/></ScalarVariable>
+    <!-- 85 --><ScalarVariable name="der(wk_x8)" valueReference="84" causality="local" variability="continuous" initial="calculated" description="Time derivative of wk_x8"><Real derivative="72"/></ScalarVariable>
+    <!-- 86 --><ScalarVariable name="der(int_aw2)" valueReference="85" causality="local" variability="continuous" initial="calculated" description="Time derivative of int_aw2"><Real derivative="73"/></ScalarVariable>
+    <!-- 87 --><ScalarVariable name="der(int_Ft2)" valueReference="86" causality="local" variability="continuous" initial="calculated" description="Time derivative of int_Ft2"><Real derivative="74"/></ScalarVariable>
+    <!-- 88 --><ScalarVariable name="der(int_z2)" valueReference="87" causality="local" variability="continuous" initial="calculated" description="Time derivative of int_z2"><Real derivative="75"/></ScalarVariable>
+    <!-- 89 --><ScalarVariable name="der(int_aw4)" valueReference="88" causality="local" variability="continuous" initial="calculated" description="Time derivative of int_aw4"><Real derivative="76"/></ScalarVariable>
+    <!-- 90 --><ScalarVariable name="der(int_off)" valueReference="89" causality="local" variability="continuous" initial="calculated" description="Time derivative of int_off"><Real derivative="77"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
-    <!-- dependencies list the inputs an output depends on directly within a communication point
-         (roadSource = External); "" means only through the internal states. -->
+    <!-- Outputs that are continuous states depend on themselves; the others are listed without
+         dependencies (they may depend on every state and input). -->
     <Outputs>
-      <Unknown index="37" dependencies=""/>
-      <Unknown index="38" dependencies=""/>
-      <Unknown index="39" dependencies=""/>
-      <Unknown index="40" dependencies=""/>
-      <Unknown index="41" dependencies=""/>
-      <Unknown index="42" dependencies="35 36"/>
-      <Unknown index="43" dependencies=""/>
-      <Unknown index="44" dependencies=""/>
-      <Unknown index="45" dependencies=""/>
-      <Unknown index="46" dependencies=""/>
-      <Unknown index="47" dependencies=""/>
-      <Unknown index="48" dependencies="35 36"/>
-      <Unknown index="49" dependencies="35 36"/>
-      <Unknown index="50" dependencies="35"/>
-      <Unknown index="51" dependencies="36"/>
-      <Unknown index="52" dependencies=""/>
-      <Unknown index="53" dependencies=""/>
-      <Unknown index="54" dependencies=""/>
-      <Unknown index="55" dependencies=""/>
-      <Unknown index="56" dependencies=""/>
-      <Unknown index="57" dependencies=""/>
-      <Unknown index="58" dependencies=""/>
-      <Unknown index="59" dependencies=""/>
-      <Unknown index="60" dependencies=""/>
-      <Unknown index="61" dependencies=""/>
-      <Unknown index="62" dependencies=""/>
-      <Unknown index="63" dependencies=""/>
+      <Unknown index="37" dependencies="37"/>
+      <Unknown index="38" dependencies="38"/>
+      <Unknown index="39" dependencies="39"/>
+      <Unknown index="40" dependencies="40"/>
+      <Unknown index="41"/>
+      <Unknown index="42"/>
+      <Unknown index="43"/>
+      <Unknown index="44"/>
+      <Unknown index="45"/>
+      <Unknown index="46"/>
+      <Unknown index="47"/>
+      <Unknown index="48"/>
+      <Unknown index="49"/>
+      <Unknown index="50"/>
+      <Unknown index="51"/>
+      <Unknown index="52"/>
+      <Unknown index="53"/>
+      <Unknown index="54"/>
+      <Unknown index="55"/>
+      <Unknown index="56"/>
+      <Unknown index="57"/>
+      <Unknown index="58"/>
+      <Unknown index="59"/>
+      <Unknown index="60"/>
+      <Unknown index="61"/>
+      <Unknown index="62"/>
+      <Unknown index="63"/>
     </Outputs>
-    <!-- Every output and calculated parameter is computed at initialization; with no
-         dependencies attribute each depends on all knowns (parameters and inputs). -->
+    <Derivatives>
+      <Unknown index="39" dependencies="39"/>
+      <Unknown index="41" dependencies="37 38 39 40"/>
+      <Unknown index="40" dependencies="40"/>
+      <Unknown index="42" dependencies="37 38 39 40 35 36"/>
+      <Unknown index="78" dependencies="66"/>
+      <Unknown index="79" dependencies="37 38 39 40 65 66"/>
+      <Unknown index="80" dependencies="68"/>
+      <Unknown index="81" dependencies="37 38 39 40 65 66 67 68"/>
+      <Unknown index="82" dependencies="70"/>
+      <Unknown index="83" dependencies="67 68 69 70"/>
+      <Unknown index="84" dependencies="72"/>
+      <Unknown index="85" dependencies="69 70 71 72"/>
+      <Unknown index="86" dependencies="69 70 71 72"/>
+      <Unknown index="87" dependencies="35 36 38 40"/>
+      <Unknown index="88" dependencies="37 38"/>
+      <Unknown index="89" dependencies="69 70 71 72"/>
+      <Unknown index="90" dependencies="35 36 38 40"/>
+    </Derivatives>
+    <!-- Every output, calculated parameter and state derivative is computed at initialization;
+         with no dependencies attribute each depends on all knowns. -->
     <InitialUnknowns>
       <Unknown index="27"/>
       <Unknown index="28"/>
@@ -235,6 +290,19 @@
       <Unknown index="61"/>
       <Unknown index="62"/>
       <Unknown index="63"/>
+      <Unknown index="78"/>
+      <Unknown index="79"/>
+      <Unknown index="80"/>
+      <Unknown index="81"/>
+      <Unknown index="82"/>
+      <Unknown index="83"/>
+      <Unknown index="84"/>
+      <Unknown index="85"/>
+      <Unknown index="86"/>
+      <Unknown index="87"/>
+      <Unknown index="88"/>
+      <Unknown index="89"/>
+      <Unknown index="90"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -826,6 +826,242 @@ impl Model {
         Ok(m)
     }
 
+    // ---------------------------------------------------------------------------------------
+    // Model Exchange: the importer integrates the same right-hand side (`Config::rhs`).
+    // ---------------------------------------------------------------------------------------
+
+    /// The continuous states, in the order of `model_description::STATES`.
+    pub fn continuous_states(&self) -> &[f64] {
+        self.sim.y.as_slice()
+    }
+
+    /// fmi2SetContinuousStates; `x.len()` must be `STATES`.
+    pub fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), ModelError> {
+        if x.len() != STATES || !x.iter().all(|v| v.is_finite()) {
+            return Err(ModelError::InvalidParameters(format!(
+                "fmi2SetContinuousStates needs {STATES} finite states, got {} values",
+                x.len()
+            )));
+        }
+        self.sim.y.as_mut_slice().copy_from_slice(x);
+        self.sim.cache = None;
+        Ok(())
+    }
+
+    /// fmi2SetTime. In Model Exchange the evaluation window is the time since its start.
+    pub fn set_time(&mut self, t: f64) -> Result<(), ModelError> {
+        let cfg = self.config.as_ref().ok_or(ModelError::NotInitialized)?;
+        if !t.is_finite() {
+            return Err(ModelError::InvalidParameters(format!(
+                "time {t} is not finite"
+            )));
+        }
+        self.sim.time = t;
+        self.sim.window_time = (t - cfg.evaluation_start).max(0.0);
+        self.sim.cache = None;
+        Ok(())
+    }
+
+    /// The start of the evaluation window, a time event in Model Exchange (the integrals'
+    /// right-hand sides switch on there).
+    pub fn next_time_event(&self) -> Option<f64> {
+        let cfg = self.config.as_ref()?;
+        (cfg.evaluate && self.sim.time < cfg.evaluation_start).then_some(cfg.evaluation_start)
+    }
+
+    fn evaluation_now(&self) -> Result<(State, Instant), ModelError> {
+        let cfg = self.config.as_ref().ok_or(ModelError::NotInitialized)?;
+        let t = self.sim.time;
+        let road = cfg.road_at(t, &self.external_road(t));
+        cfg.rhs(road, &self.sim.y, t >= cfg.evaluation_start)
+            .map_err(|e| ModelError::Discard {
+                message: e.to_string(),
+                last_successful_time: t,
+            })
+    }
+
+    /// fmi2GetDerivatives at the current time and states.
+    pub fn derivatives(&self) -> Result<State, ModelError> {
+        self.evaluation_now().map(|(dy, _)| dy)
+    }
+
+    /// Event indicators: the total tyre force F_s + F_t without the lift-off clamp (zero at
+    /// lift-off and touch-down; constant when lift-off is off), and the air-bag volume V_e
+    /// (zero at collapse, which is an error).
+    pub fn event_indicators(&self) -> Result<[f64; 2], ModelError> {
+        let cfg = self.config.as_ref().ok_or(ModelError::NotInitialized)?;
+        let y = &self.sim.y;
+        let t = self.sim.time;
+        let road = cfg.road_at(t, &self.external_road(t));
+        let tyre = &cfg.car.tyre;
+        let total = if tyre.lift_off {
+            tyre.static_load + tyre.k_t * (road.q - y[Z_U]) + tyre.c_t * (road.dq - y[VZ_U])
+        } else {
+            tyre.static_load
+        };
+        let spring = &cfg.car.air_spring;
+        Ok([total, spring.v_0 + spring.alpha * (y[Z_S] - y[Z_U])])
+    }
+
+    /// Physical scales of the states: mm and cm/s for the mechanics, the filter states' response
+    /// to 1 m/s2, the integrals over 100 s of typical values.
+    pub fn nominals(&self) -> [f64; STATES] {
+        let mut n = [1.0; STATES];
+        n[Z_S] = 1e-3;
+        n[Z_U] = 1e-3;
+        n[VZ_S] = 1e-2;
+        n[VZ_U] = 1e-2;
+        for (i, section) in WkFilter::iso2631_wk().sections.iter().enumerate() {
+            n[WK + 2 * i] = 1.0 / section.a0;
+            n[WK + 2 * i + 1] = 1.0 / section.a0.sqrt();
+        }
+        n[INT_AW2] = 100.0;
+        n[INT_FT2] = 2.5e9;
+        n[INT_Z2] = 2.5e-3;
+        n[INT_AW4] = 100.0;
+        n[INT_OFF] = 1.0;
+        n
+    }
+
+    /// Samples the peak |a_w| (fmi2CompletedIntegratorStep and events in Model Exchange).
+    pub fn record_peak(&mut self) -> Result<(), ModelError> {
+        let cfg = self.config.as_ref().ok_or(ModelError::NotInitialized)?;
+        let in_window = self.sim.time >= cfg.evaluation_start;
+        let (_, now) = self.evaluation_now()?;
+        if in_window {
+            self.sim.peak_a_w = self.sim.peak_a_w.max(now.a_w.abs());
+        }
+        Ok(())
+    }
+
+    /// Directional derivative (forward mode, analytic) at the current time and states:
+    /// for a direction `d_states` in the states and `d_inputs` in (q_in, dq_in), the
+    /// derivative of every state derivative and differentiable output, by value reference.
+    /// `None` for a variable that is not differentiable (discrete, or not a function of the
+    /// states and inputs: MTVV, crest factor, x, comfortLevel, contact).
+    pub fn directional_derivative(
+        &self,
+        d_states: &State,
+        d_inputs: [f64; 2],
+    ) -> Result<impl Fn(u32) -> Option<f64> + use<>, ModelError> {
+        let cfg = self.config.as_ref().ok_or(ModelError::NotInitialized)?;
+        let (_, now) = self.evaluation_now()?;
+        let y = self.sim.y;
+        let d = *d_states;
+        let car = &cfg.car;
+        let (dq_road, ddq_road) = match cfg.road {
+            RoadInput::External => (d_inputs[0], d_inputs[1]),
+            RoadInput::Internal { .. } => (0.0, 0.0),
+        };
+        let z = y[Z_S] - y[Z_U];
+        let dz = d[Z_S] - d[Z_U];
+        let spring =
+            car.air_spring
+                .state_at(z, now.acc.pressure)
+                .map_err(|e| ModelError::Discard {
+                    message: e.to_string(),
+                    last_successful_time: self.sim.time,
+                })?;
+        let d_spring = -spring.stiffness * dz;
+        let d_suspension = d_spring - car.c * (d[VZ_S] - d[VZ_U]);
+        let contact = if now.acc.tyre.contact { 1.0 } else { 0.0 };
+        let d_tyre =
+            contact * (car.tyre.k_t * (dq_road - d[Z_U]) + car.tyre.c_t * (ddq_road - d[VZ_U]));
+        let d_a_s = d_suspension / car.m_s;
+        let d_a_u = (d_tyre - d_suspension) / car.m_u;
+        let mut d_dy = State::zeros();
+        d_dy[Z_S] = d[VZ_S];
+        d_dy[VZ_S] = d_a_s;
+        d_dy[Z_U] = d[VZ_U];
+        d_dy[VZ_U] = d_a_u;
+        let mut d_a_w = 0.0;
+        let in_window = self.sim.time >= cfg.evaluation_start;
+        if cfg.evaluate {
+            // The filter is linear in its states and input: its directional derivative is the
+            // filter applied to the direction.
+            let mut d_filter = [0.0; WK_STATES];
+            d_filter.copy_from_slice(&d.as_slice()[WK..WK + WK_STATES]);
+            let mut dd_filter = [0.0; WK_STATES];
+            d_a_w = cfg.wk.derivative(&d_filter, d_a_s, &mut dd_filter);
+            d_dy.as_mut_slice()[WK..WK + WK_STATES].copy_from_slice(&dd_filter);
+            if in_window {
+                let (a_w, f_t) = (now.a_w, now.acc.tyre.dynamic);
+                d_dy[INT_AW2] = 2.0 * a_w * d_a_w;
+                d_dy[INT_FT2] = 2.0 * f_t * d_tyre;
+                d_dy[INT_Z2] = 2.0 * z * dz;
+                d_dy[INT_AW4] = 4.0 * a_w * a_w * a_w * d_a_w;
+            }
+        }
+        // Outputs.
+        let a = &car.air_spring;
+        let (d_pressure, d_stiffness) = match a.kind {
+            AirSpringKind::Nonlinear => {
+                let dp = -a.n * spring.pressure * a.alpha / spring.volume * dz;
+                let dk = a.n
+                    * a.alpha
+                    * (dp * spring.area / spring.volume
+                        - spring.pressure * a.beta * dz / spring.volume
+                        - spring.pressure * spring.area * a.alpha * dz
+                            / (spring.volume * spring.volume))
+                    + a.beta * dp;
+                (dp, dk)
+            }
+            AirSpringKind::Linear => (
+                -a.static_absolute_pressure() * a.n * a.alpha / a.v_0 * dz,
+                0.0,
+            ),
+        };
+        let t_w = self.sim.window_time;
+        let rms = |value: f64, integral_dir: f64| {
+            if value > 0.0 && t_w > 0.0 {
+                integral_dir / (2.0 * t_w * value)
+            } else {
+                0.0
+            }
+        };
+        let o = &self.variables.outputs;
+        let (a_wb, f_t_rms, z_rms, vdv) = (o.a_wb, o.F_t_rms, o.z_susp_rms, o.VDV);
+        let static_load = car.tyre.static_load;
+        let d_f_t_rms = rms(f_t_rms, d[INT_FT2]);
+        let d_vdv = if vdv > 0.0 {
+            d[INT_AW4] / (4.0 * vdv * vdv * vdv)
+        } else {
+            0.0
+        };
+        let d_off = if t_w > 0.0 { d[INT_OFF] / t_w } else { 0.0 };
+        let (d_a_wb, d_z_rms) = (rms(a_wb, d[INT_AW2]), rms(z_rms, d[INT_Z2]));
+        let d_volume = a.alpha * dz;
+        let state_vr: Vec<(u32, u32)> = crate::model_description::STATES.to_vec();
+        Ok(move |r: u32| -> Option<f64> {
+            // A state derivative (including vz_s, vz_u, a_s, a_u, which are also outputs).
+            if let Some(i) = state_vr.iter().position(|&(_, der)| der == r) {
+                return d_dy.get(i).copied();
+            }
+            // A state that is not a derivative: its direction.
+            if let Some(i) = state_vr.iter().position(|&(state, _)| state == r) {
+                return d.get(i).copied();
+            }
+            Some(match r {
+                vr::z_susp => dz,
+                vr::V_e => d_volume,
+                vr::p_e => d_pressure,
+                vr::k_air => d_stiffness,
+                vr::F_air => d_spring,
+                vr::F_t => d_tyre,
+                vr::q => dq_road,
+                vr::dq => ddq_road,
+                vr::a_w => d_a_w,
+                vr::a_wb => d_a_wb,
+                vr::F_t_rms => d_f_t_rms,
+                vr::DLC => d_f_t_rms / static_load,
+                vr::z_susp_rms => d_z_rms,
+                vr::VDV => d_vdv,
+                vr::liftOffFraction => d_off,
+                _ => return None,
+            })
+        })
+    }
+
     /// Recomputes the outputs at the current state, e.g. after inputs changed at a
     /// communication point (F_t, a_u, q, dq depend on q_in and dq_in directly).
     pub fn refresh_outputs(&mut self) -> Result<(), ModelError> {
@@ -909,6 +1145,35 @@ mod tests {
         for _ in 0..steps {
             model.do_step(comm).unwrap();
         }
+    }
+
+    #[test]
+    fn model_exchange_state_order_is_the_solver_order() {
+        let expected = [
+            vr::z_s,
+            vr::vz_s,
+            vr::z_u,
+            vr::vz_u,
+            vr::wk_x1,
+            vr::wk_x2,
+            vr::wk_x3,
+            vr::wk_x4,
+            vr::wk_x5,
+            vr::wk_x6,
+            vr::wk_x7,
+            vr::wk_x8,
+            vr::int_aw2,
+            vr::int_Ft2,
+            vr::int_z2,
+            vr::int_aw4,
+            vr::int_off,
+        ];
+        let states: Vec<u32> = crate::model_description::STATES
+            .iter()
+            .map(|s| s.0)
+            .collect();
+        assert_eq!(states, expected);
+        assert_eq!(states.len(), STATES);
     }
 
     #[test]

@@ -30,6 +30,17 @@ pub enum State {
     Terminated,
     Error,
     Fatal,
+    /// Model Exchange.
+    EventMode,
+    /// Model Exchange.
+    ContinuousTimeMode,
+}
+
+/// The interface an instance was created for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    ModelExchange,
+    CoSimulation,
 }
 
 impl State {
@@ -40,6 +51,8 @@ impl State {
         State::StepFailed,
         State::Terminated,
         State::Error,
+        State::EventMode,
+        State::ContinuousTimeMode,
     ];
     pub const GET_VALUES: &'static [State] = &[
         State::InitializationMode,
@@ -47,11 +60,22 @@ impl State {
         State::StepFailed,
         State::Terminated,
         State::Error,
+        State::EventMode,
+        State::ContinuousTimeMode,
     ];
     pub const SET_VALUES: &'static [State] = &[
         State::Instantiated,
         State::InitializationMode,
         State::StepComplete,
+        State::EventMode,
+        State::ContinuousTimeMode,
+    ];
+    /// Model Exchange: fmi2GetDerivatives, fmi2GetEventIndicators, fmi2GetContinuousStates.
+    pub const ME_EVALUATED: &'static [State] = &[
+        State::EventMode,
+        State::ContinuousTimeMode,
+        State::Terminated,
+        State::Error,
     ];
     pub const GET_SET_STATE: &'static [State] = Self::ANY_BUT_FATAL;
 
@@ -64,6 +88,8 @@ impl State {
             State::Terminated => "Terminated",
             State::Error => "Error",
             State::Fatal => "Fatal",
+            State::EventMode => "EventMode",
+            State::ContinuousTimeMode => "ContinuousTimeMode",
         }
     }
 }
@@ -81,6 +107,8 @@ impl State {
             State::StepFailed,
             State::Terminated,
             State::Error,
+            State::EventMode,
+            State::ContinuousTimeMode,
         ]
         .into_iter()
         .find(|s| s.code() == code)
@@ -96,6 +124,7 @@ struct Snapshot {
 
 pub struct Instance {
     magic: u64,
+    pub kind: Kind,
     pub name: String,
     pub resource_location: String,
     callbacks: fmi2CallbackFunctions,
@@ -110,6 +139,7 @@ pub struct Instance {
 
 impl Instance {
     pub fn new(
+        kind: Kind,
         name: String,
         resource_location: String,
         callbacks: fmi2CallbackFunctions,
@@ -118,6 +148,7 @@ impl Instance {
     ) -> Self {
         Instance {
             magic: MAGIC,
+            kind,
             name,
             resource_location,
             callbacks,
@@ -313,6 +344,13 @@ impl Instance {
         {
             return ERROR;
         }
+        // Model Exchange: outputs follow the time and states the importer set.
+        if computed
+            && matches!(self.state, State::EventMode | State::ContinuousTimeMode)
+            && let Err(e) = self.model.refresh_outputs()
+        {
+            return self.error(&format!("{function}: {e}"));
+        }
         for (info, slot) in infos.iter().zip(values.iter_mut()) {
             match read(&self.model.variables, info.value_reference) {
                 Some(v) => *slot = v,
@@ -399,6 +437,11 @@ impl Instance {
     }
 
     pub fn do_step(&mut self, current: f64, h: f64) -> fmi2Status {
+        if self.kind != Kind::CoSimulation {
+            return self.error(
+                "fmi2DoStep is a Co-Simulation function; this instance was instantiated for Model Exchange",
+            );
+        }
         if !self.allow("fmi2DoStep", &[State::StepComplete]) {
             return ERROR;
         }
@@ -447,6 +490,86 @@ impl Instance {
             }
             Err(e) => self.error(&format!("fmi2DoStep: {e}")),
         }
+    }
+
+    /// Logs a Discard (the importer may retry, e.g. with a smaller step) and returns it.
+    pub fn discard(&self, message: &str) -> fmi2Status {
+        self.log(DISCARD, Category::StatusDiscard, message);
+        DISCARD
+    }
+
+    /// fmi2NewDiscreteStates: checks the air-bag volume (collapse is an error at its event),
+    /// refreshes the outputs, samples the peak, and returns the next time event.
+    pub fn handle_event(&mut self) -> Result<Option<f64>, fmi2Status> {
+        match self.model.event_indicators() {
+            Ok([_, volume]) if volume <= 0.0 => {
+                self.state = State::Error;
+                return Err(self.error(&format!(
+                    "fmi2NewDiscreteStates: the air-bag volume reached {volume:.3e} m3 at t = {} s: \
+                     the bag collapsed (bump stops are not modelled); the simulation cannot continue",
+                    self.model.time()
+                )));
+            }
+            Ok(_) => {}
+            Err(e) => return Err(self.error(&format!("fmi2NewDiscreteStates: {e}"))),
+        }
+        if let Err(e) = self
+            .model
+            .refresh_outputs()
+            .and_then(|()| self.model.record_peak())
+        {
+            return Err(self.error(&format!("fmi2NewDiscreteStates: {e}")));
+        }
+        Ok(self.model.next_time_event())
+    }
+
+    /// fmi2GetDirectionalDerivative: seeds `seed` on the `knowns` (states or the inputs q_in,
+    /// dq_in) and returns the derivatives of the `unknowns` (state derivatives or outputs).
+    pub fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> fmi2Status {
+        use crate::model_description::{STATES, vr};
+        let function = "fmi2GetDirectionalDerivative";
+        let mut d_states = nalgebra::SVector::<f64, { crate::model::STATES }>::zeros();
+        let mut d_inputs = [0.0; 2];
+        for (&known, &value) in knowns.iter().zip(seed) {
+            if let Some(i) = STATES.iter().position(|&(state, _)| state == known) {
+                if let Some(slot) = d_states.get_mut(i) {
+                    *slot += value;
+                }
+            } else if known == vr::q_in {
+                d_inputs[0] += value;
+            } else if known == vr::dq_in {
+                d_inputs[1] += value;
+            } else {
+                return self.error(&format!(
+                    "{function}: value reference {known} is neither a continuous state nor the input q_in or dq_in"
+                ));
+            }
+        }
+        if let Err(e) = self.model.refresh_outputs() {
+            return self.error(&format!("{function}: {e}"));
+        }
+        let derivative = match self.model.directional_derivative(&d_states, d_inputs) {
+            Ok(f) => f,
+            Err(e) => return self.error(&format!("{function}: {e}")),
+        };
+        for (&unknown, slot) in unknowns.iter().zip(out.iter_mut()) {
+            match derivative(unknown) {
+                Some(value) => *slot = value,
+                None => {
+                    return self.error(&format!(
+                        "{function}: value reference {unknown} has no directional derivative (it is discrete, \
+                         not a function of the states and inputs, or not a Real)"
+                    ));
+                }
+            }
+        }
+        OK
     }
 
     /// The snapshot behind `state` if this instance handed it out and has not freed it; any

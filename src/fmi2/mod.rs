@@ -22,15 +22,15 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 
 use fmi::fmi2::binding::{
-    fmi2Boolean, fmi2Byte, fmi2CallbackFunctions, fmi2Component, fmi2FMUstate, fmi2Integer,
-    fmi2Real, fmi2Status, fmi2Status_fmi2Discard as DISCARD, fmi2Status_fmi2Error as ERROR,
-    fmi2Status_fmi2Fatal as FATAL, fmi2Status_fmi2OK as OK, fmi2StatusKind,
-    fmi2StatusKind_fmi2DoStepStatus, fmi2StatusKind_fmi2LastSuccessfulTime,
+    fmi2Boolean, fmi2Byte, fmi2CallbackFunctions, fmi2Component, fmi2EventInfo, fmi2FMUstate,
+    fmi2Integer, fmi2Real, fmi2Status, fmi2Status_fmi2Discard as DISCARD,
+    fmi2Status_fmi2Error as ERROR, fmi2Status_fmi2Fatal as FATAL, fmi2Status_fmi2OK as OK,
+    fmi2StatusKind, fmi2StatusKind_fmi2DoStepStatus, fmi2StatusKind_fmi2LastSuccessfulTime,
     fmi2StatusKind_fmi2PendingStatus, fmi2StatusKind_fmi2Terminated, fmi2String, fmi2Type,
-    fmi2Type_fmi2CoSimulation, fmi2ValueReference,
+    fmi2Type_fmi2CoSimulation, fmi2Type_fmi2ModelExchange, fmi2ValueReference,
 };
 
-pub use instance::{Instance, State};
+pub use instance::{Instance, Kind, State};
 use logging::Category;
 
 use crate::model_description::{BaseType, GUID};
@@ -155,11 +155,15 @@ pub unsafe extern "C" fn fmi2Instantiate(
             logging::log_without_instance(&callbacks, &name, ERROR, &format!("fmi2Instantiate: {message}"));
             ptr::null_mut()
         };
-        if fmu_type != fmi2Type_fmi2CoSimulation {
-            return fail(format!(
-                "fmuType = {fmu_type} is not supported: this FMU implements Co-Simulation only (fmi2CoSimulation = {fmi2Type_fmi2CoSimulation})"
-            ));
-        }
+        let kind = match fmu_type {
+            t if t == fmi2Type_fmi2CoSimulation => Kind::CoSimulation,
+            t if t == fmi2Type_fmi2ModelExchange => Kind::ModelExchange,
+            _ => {
+                return fail(format!(
+                    "fmuType = {fmu_type} is not supported: it must be fmi2ModelExchange ({fmi2Type_fmi2ModelExchange}) or fmi2CoSimulation ({fmi2Type_fmi2CoSimulation})"
+                ));
+            }
+        };
         // SAFETY: as above.
         match unsafe { string(fmu_guid) } {
             Some(Ok(g)) if g == GUID => {}
@@ -172,7 +176,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             None => String::new(),
             Some(Err(_)) => return fail("fmuResourceLocation is not valid UTF-8".into()),
         };
-        let instance = Instance::new(name, resource_location, callbacks, visible != 0, logging_on != 0);
+        let instance = Instance::new(kind, name, resource_location, callbacks, visible != 0, logging_on != 0);
         Box::into_raw(Box::new(instance)).cast::<c_void>()
     })
     .unwrap_or(ptr::null_mut())
@@ -289,7 +293,10 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Sta
         if !inst.ensure_initialized("fmi2ExitInitializationMode") {
             return ERROR;
         }
-        inst.state = State::StepComplete;
+        inst.state = match inst.kind {
+            Kind::CoSimulation => State::StepComplete,
+            Kind::ModelExchange => State::EventMode,
+        };
         OK
     })
 }
@@ -299,7 +306,13 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Sta
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
     guard(c, "fmi2Terminate", |inst| {
-        if !inst.allow("fmi2Terminate", &[State::StepComplete, State::StepFailed]) {
+        let states = [
+            State::StepComplete,
+            State::StepFailed,
+            State::EventMode,
+            State::ContinuousTimeMode,
+        ];
+        if !inst.allow("fmi2Terminate", &states) {
             return ERROR;
         }
         inst.state = State::Terminated;
@@ -562,7 +575,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 }
 
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: the reference arrays and `dv_known` have `n_known` / `n_unknown` elements.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
@@ -573,18 +586,295 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     dv_known: *const fmi2Real,
     dv_unknown: *mut fmi2Real,
 ) -> fmi2Status {
-    let _ = (
-        v_unknown_ref,
-        n_unknown,
-        v_known_ref,
-        n_known,
-        dv_known,
-        dv_unknown,
-    );
     guard(c, "fmi2GetDirectionalDerivative", |inst| {
-        inst.unsupported(
-            "fmi2GetDirectionalDerivative",
-            "providesDirectionalDerivative",
+        if !inst.allow("fmi2GetDirectionalDerivative", State::GET_VALUES) {
+            return ERROR;
+        }
+        // SAFETY: FMI 2.0 contract.
+        let arrays = unsafe {
+            (
+                slice(v_unknown_ref, n_unknown),
+                slice(v_known_ref, n_known),
+                slice(dv_known, n_known),
+                slice_mut(dv_unknown, n_unknown),
+            )
+        };
+        let (Some(unknowns), Some(knowns), Some(seed), Some(out)) = arrays else {
+            return inst.error(
+                "fmi2GetDirectionalDerivative: a reference or value array is a null pointer",
+            );
+        };
+        inst.directional_derivative(unknowns, knowns, seed, out)
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Model Exchange
+// ---------------------------------------------------------------------------------------------
+
+fn model_exchange_only(inst: &Instance, function: &str) -> bool {
+    if inst.kind == Kind::ModelExchange {
+        return true;
+    }
+    inst.error(&format!(
+        "{function} is a Model Exchange function; this instance was instantiated for Co-Simulation"
+    ));
+    false
+}
+
+/// # Safety
+/// `c` as returned by fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+    guard(c, "fmi2EnterEventMode", |inst| {
+        if !model_exchange_only(inst, "fmi2EnterEventMode")
+            || !inst.allow(
+                "fmi2EnterEventMode",
+                &[State::ContinuousTimeMode, State::EventMode],
+            )
+        {
+            return ERROR;
+        }
+        inst.state = State::EventMode;
+        OK
+    })
+}
+
+/// # Safety
+/// `event_info` must point to writable storage.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2NewDiscreteStates(
+    c: fmi2Component,
+    event_info: *mut fmi2EventInfo,
+) -> fmi2Status {
+    guard(c, "fmi2NewDiscreteStates", |inst| {
+        if !model_exchange_only(inst, "fmi2NewDiscreteStates")
+            || !inst.allow("fmi2NewDiscreteStates", &[State::EventMode])
+        {
+            return ERROR;
+        }
+        if event_info.is_null() {
+            return inst.error("fmi2NewDiscreteStates: fmi2EventInfo is a null pointer");
+        }
+        let next = match inst.handle_event() {
+            Ok(next) => next,
+            Err(status) => return status,
+        };
+        // SAFETY: checked non-null; FMI 2.0 contract.
+        let info = unsafe { &mut *event_info };
+        info.newDiscreteStatesNeeded = 0;
+        info.terminateSimulation = 0;
+        info.nominalsOfContinuousStatesChanged = 0;
+        info.valuesOfContinuousStatesChanged = 0;
+        info.nextEventTimeDefined = fmi2Boolean::from(next.is_some());
+        info.nextEventTime = next.unwrap_or(0.0);
+        OK
+    })
+}
+
+/// # Safety
+/// `c` as returned by fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+    guard(c, "fmi2EnterContinuousTimeMode", |inst| {
+        if !model_exchange_only(inst, "fmi2EnterContinuousTimeMode")
+            || !inst.allow("fmi2EnterContinuousTimeMode", &[State::EventMode])
+        {
+            return ERROR;
+        }
+        inst.state = State::ContinuousTimeMode;
+        OK
+    })
+}
+
+/// # Safety
+/// The two result pointers must be null or point to writable storage.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+    c: fmi2Component,
+    no_set_fmu_state_prior_to_current_point: fmi2Boolean,
+    enter_event_mode: *mut fmi2Boolean,
+    terminate_simulation: *mut fmi2Boolean,
+) -> fmi2Status {
+    let _ = no_set_fmu_state_prior_to_current_point;
+    guard(c, "fmi2CompletedIntegratorStep", |inst| {
+        if !model_exchange_only(inst, "fmi2CompletedIntegratorStep")
+            || !inst.allow("fmi2CompletedIntegratorStep", &[State::ContinuousTimeMode])
+        {
+            return ERROR;
+        }
+        if enter_event_mode.is_null() || terminate_simulation.is_null() {
+            return inst.error("fmi2CompletedIntegratorStep: enterEventMode or terminateSimulation is a null pointer");
+        }
+        if let Err(e) = inst.model.record_peak() {
+            return inst.error(&format!("fmi2CompletedIntegratorStep: {e}"));
+        }
+        // SAFETY: checked non-null.
+        unsafe {
+            *enter_event_mode = 0;
+            *terminate_simulation = 0;
+        }
+        OK
+    })
+}
+
+/// # Safety
+/// `c` as returned by fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+    guard(c, "fmi2SetTime", |inst| {
+        if !model_exchange_only(inst, "fmi2SetTime")
+            || !inst.allow(
+                "fmi2SetTime",
+                &[State::EventMode, State::ContinuousTimeMode],
+            )
+        {
+            return ERROR;
+        }
+        match inst.model.set_time(time) {
+            Ok(()) => OK,
+            Err(e) => inst.error(&format!("fmi2SetTime: {e}")),
+        }
+    })
+}
+
+/// # Safety
+/// `x` points to `nx` values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetContinuousStates(
+    c: fmi2Component,
+    x: *const fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    guard(c, "fmi2SetContinuousStates", |inst| {
+        if !model_exchange_only(inst, "fmi2SetContinuousStates")
+            || !inst.allow("fmi2SetContinuousStates", &[State::ContinuousTimeMode])
+        {
+            return ERROR;
+        }
+        // SAFETY: FMI 2.0 contract.
+        let Some(values) = (unsafe { slice(x, nx) }) else {
+            return inst.error("fmi2SetContinuousStates: x is a null pointer");
+        };
+        match inst.model.set_continuous_states(values) {
+            Ok(()) => OK,
+            Err(e) => inst.error(&format!("fmi2SetContinuousStates: {e}")),
+        }
+    })
+}
+
+/// Copies `values` into the importer's array of `n` after checking the count.
+fn copy_out(
+    inst: &Instance,
+    function: &str,
+    values: &[f64],
+    out: Option<&mut [f64]>,
+) -> fmi2Status {
+    match out {
+        Some(out) if out.len() == values.len() => {
+            out.copy_from_slice(values);
+            OK
+        }
+        Some(out) => inst.error(&format!(
+            "{function}: {} values asked for, this FMU has {}",
+            out.len(),
+            values.len()
+        )),
+        None => inst.error(&format!("{function}: the array is a null pointer")),
+    }
+}
+
+/// # Safety
+/// `derivatives` points to `nx` writable values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetDerivatives(
+    c: fmi2Component,
+    derivatives: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    guard(c, "fmi2GetDerivatives", |inst| {
+        if !model_exchange_only(inst, "fmi2GetDerivatives")
+            || !inst.allow("fmi2GetDerivatives", State::ME_EVALUATED)
+        {
+            return ERROR;
+        }
+        match inst.model.derivatives() {
+            // SAFETY: FMI 2.0 contract.
+            Ok(dx) => copy_out(inst, "fmi2GetDerivatives", dx.as_slice(), unsafe {
+                slice_mut(derivatives, nx)
+            }),
+            Err(e) => inst.discard(&format!("fmi2GetDerivatives: {e}; reduce the step")),
+        }
+    })
+}
+
+/// # Safety
+/// `indicators` points to `ni` writable values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetEventIndicators(
+    c: fmi2Component,
+    indicators: *mut fmi2Real,
+    ni: usize,
+) -> fmi2Status {
+    guard(c, "fmi2GetEventIndicators", |inst| {
+        if !model_exchange_only(inst, "fmi2GetEventIndicators")
+            || !inst.allow("fmi2GetEventIndicators", State::ME_EVALUATED)
+        {
+            return ERROR;
+        }
+        match inst.model.event_indicators() {
+            // SAFETY: FMI 2.0 contract.
+            Ok(z) => copy_out(inst, "fmi2GetEventIndicators", &z, unsafe {
+                slice_mut(indicators, ni)
+            }),
+            Err(e) => inst.error(&format!("fmi2GetEventIndicators: {e}")),
+        }
+    })
+}
+
+/// # Safety
+/// `x` points to `nx` writable values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetContinuousStates(
+    c: fmi2Component,
+    x: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    guard(c, "fmi2GetContinuousStates", |inst| {
+        if !model_exchange_only(inst, "fmi2GetContinuousStates")
+            || !inst.allow("fmi2GetContinuousStates", State::ME_EVALUATED)
+        {
+            return ERROR;
+        }
+        let states = inst.model.continuous_states().to_vec();
+        // SAFETY: FMI 2.0 contract.
+        copy_out(inst, "fmi2GetContinuousStates", &states, unsafe {
+            slice_mut(x, nx)
+        })
+    })
+}
+
+/// # Safety
+/// `x_nominal` points to `nx` writable values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+    c: fmi2Component,
+    x_nominal: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    guard(c, "fmi2GetNominalsOfContinuousStates", |inst| {
+        if !model_exchange_only(inst, "fmi2GetNominalsOfContinuousStates")
+            || !inst.allow("fmi2GetNominalsOfContinuousStates", State::ANY_BUT_FATAL)
+        {
+            return ERROR;
+        }
+        let nominals = inst.model.nominals();
+        // SAFETY: FMI 2.0 contract.
+        copy_out(
+            inst,
+            "fmi2GetNominalsOfContinuousStates",
+            &nominals,
+            unsafe { slice_mut(x_nominal, nx) },
         )
     })
 }

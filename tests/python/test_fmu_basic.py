@@ -52,10 +52,10 @@ def test_model_description_is_complete(md):
     assert float(md.defaultExperiment.stopTime) >= 100
     outputs = [v for v in md.modelVariables if v.causality == "output"]
     assert [u.variable for u in md.outputs] == outputs
-    # Outputs depending on the external road inputs directly, and no others.
+    # Outputs that are continuous states depend on themselves (Model Exchange knowns); the others
+    # carry no dependency list (they may depend on every state and input).
     direct = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs if u.dependencies}
-    assert direct == {"a_u": {"q_in", "dq_in"}, "F_t": {"q_in", "dq_in"}, "contact": {"q_in", "dq_in"},
-                      "q": {"q_in"}, "dq": {"dq_in"}}
+    assert direct == {"z_s": {"z_s"}, "z_u": {"z_u"}, "vz_s": {"vz_s"}, "vz_u": {"vz_u"}}
 
 
 def test_issue_variable_names_exist(md):

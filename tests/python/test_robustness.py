@@ -99,12 +99,12 @@ def test_instantiate_refuses_bad_arguments(lib, md):
     assert not lib.fmi2Instantiate(b"x", 1, md.guid.encode(), b"", None, 0, 0)  # no callbacks
     assert not lib.fmi2Instantiate(None, 1, md.guid.encode(), b"", cb, 0, 0)
     assert not lib.fmi2Instantiate(b"\xff\xfe", 1, md.guid.encode(), b"", cb, 0, 0)  # not UTF-8
-    assert not lib.fmi2Instantiate(b"x", 0, md.guid.encode(), b"", cb, 0, 0)  # Model Exchange
-    assert not lib.fmi2Instantiate(b"x", 7, md.guid.encode(), b"", cb, 0, 0)
+    assert not lib.fmi2Instantiate(b"x", 7, md.guid.encode(), b"", cb, 0, 0)  # neither ME (0) nor CS (1)
     assert not lib.fmi2Instantiate(b"x", 1, None, b"", cb, 0, 0)
     assert not lib.fmi2Instantiate(b"x", 1, b"{nope}", b"", cb, 0, 0)
     text = log.text()
-    for expected in ["instanceName must be", "Co-Simulation only", "fmuGUID must be", "does not match"]:
+    for expected in ["instanceName must be", "must be fmi2ModelExchange (0) or fmi2CoSimulation (1)",
+                     "fmuGUID must be", "does not match"]:
         assert expected in text, expected
     c = c_void_p(lib.fmi2Instantiate(b"x", 1, md.guid.encode(), None, cb, 0, 0))  # no resource location is fine
     assert c.value
@@ -194,8 +194,9 @@ def test_bad_debug_logging_and_state_calls(raw):
     assert lib.fmi2FreeFMUstate(c, byref(state)) == OK and not state.value
     assert lib.fmi2GetRealStatus(c, 9, byref(c_double())) == DISCARD
     assert lib.fmi2GetRealStatus(c, 2, None) == ERROR
-    assert lib.fmi2GetDirectionalDerivative(c, None, c_size_t(0), None, c_size_t(0), None, None) == ERROR
-    assert "providesDirectionalDerivative" in r.log.text()
+    assert lib.fmi2GetDirectionalDerivative(c, None, c_size_t(0), None, c_size_t(0), None, None) == OK
+    assert lib.fmi2GetDirectionalDerivative(c, None, c_size_t(1), None, c_size_t(1), None, None) == ERROR
+    assert "null pointer" in r.log.text()
     assert lib.fmi2SetRealInputDerivatives(c, None, c_size_t(1), None, None) == ERROR
     assert lib.fmi2CancelStep(c) == ERROR
     assert r.step(0.0, 0.01) == OK

@@ -1,0 +1,206 @@
+"""Model Exchange in the same FMU (issue 8): the ME interface and state machine, CVode through
+fmpy against the Co-Simulation result, state events at lift-off and touch-down, the collapse
+error at its event, the linear theory through ME, and directional derivatives against central
+finite differences."""
+
+from __future__ import annotations
+
+from ctypes import c_double, c_int, c_void_p
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Model
+
+import linear_theory as theory
+from conftest import Logger, last, rel
+
+
+@pytest.fixture(scope="session")
+def simulate_me(md, unzipdir):
+    from fmpy import simulate_fmu
+
+    def run(stop_time=60.0, output_interval=0.01, outputs=None, rtol=1e-6, **start_values):
+        return simulate_fmu(unzipdir, model_description=md, fmi_type="ModelExchange", stop_time=stop_time,
+                            output_interval=output_interval, relative_tolerance=rtol, start_values=start_values,
+                            output=outputs)
+
+    return run
+
+
+class Model:
+    """An FMU2Model instance at the start of continuous-time mode."""
+
+    def __init__(self, md, unzipdir, **params):
+        self.vars = {v.name: v for v in md.modelVariables}
+        self.log = Logger()
+        self.fmu = FMU2Model(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.modelExchange.modelIdentifier,
+                             instanceName="me")
+        self.fmu.instantiate(callbacks=self.log.callbacks)
+        for name, value in params.items():
+            v = self.vars[name]
+            if v.type == "Real":
+                self.fmu.setReal([v.valueReference], [float(value)])
+            elif v.type == "Boolean":
+                self.fmu.setBoolean([v.valueReference], [bool(value)])
+            else:
+                self.fmu.setInteger([v.valueReference], [int(value)])
+        self.fmu.setupExperiment(startTime=0.0, stopTime=10.0)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        self.fmu.newDiscreteStates()
+        self.fmu.enterContinuousTimeMode()
+        self.n = len(md.derivatives)
+        self.states = [md.modelVariables.index(d.variable.derivative) for d in md.derivatives]
+        self.state_vrs = [d.variable.derivative.valueReference for d in md.derivatives]
+        self.derivative_vrs = [d.variable.valueReference for d in md.derivatives]
+
+    def derivatives(self, x):
+        self.fmu.setContinuousStates((c_double * self.n)(*x), self.n)
+        out = (c_double * self.n)()
+        self.fmu.getDerivatives(out, self.n)
+        return np.array(out)
+
+
+def test_model_description_declares_model_exchange(md):
+    me = md.modelExchange
+    assert me is not None and me.modelIdentifier == md.coSimulation.modelIdentifier
+    assert me.providesDirectionalDerivative and md.coSimulation.providesDirectionalDerivative
+    assert md.numberOfEventIndicators == 2
+    names = [d.variable.derivative.name for d in md.derivatives]
+    assert names[:4] == ["z_s", "vz_s", "z_u", "vz_u"] and len(names) == 17
+    assert [d.variable.name for d in md.derivatives][:4] == ["vz_s", "a_s", "vz_u", "a_u"]
+
+
+def test_nominals_are_physical(md, unzipdir):
+    m = Model(md, unzipdir)
+    buffer = (c_double * m.n)()
+    m.fmu.getNominalsOfContinuousStates(buffer, m.n)
+    nominals = np.array(buffer)
+    assert nominals[0] == 1e-3 and nominals[2] == 1e-3  # mm for the displacements
+    assert np.all(nominals > 0)
+    m.fmu.terminate()
+    m.fmu.freeInstance()
+
+
+def test_me_state_machine(md, unzipdir, slave):
+    m = Model(md, unzipdir)
+    do_step = m.fmu.dll.fmi2DoStep
+    do_step.argtypes, do_step.restype = [c_void_p, c_double, c_double, c_int], c_int
+    assert do_step(m.fmu.component, 0.0, 0.1, 1) == 3  # fmi2Error
+    assert "Co-Simulation function" in m.log.text()
+    with pytest.raises(FMICallException):
+        m.fmu.newDiscreteStates()  # only in event mode
+    assert "state ContinuousTimeMode" in m.log.text()
+    m.fmu.enterEventMode()
+    with pytest.raises(FMICallException):
+        m.fmu.setContinuousStates((c_double * m.n)(), m.n)  # only in continuous-time mode
+    m.fmu.terminate()
+    m.fmu.freeInstance()
+    s = slave().start(stop_time=1.0)
+    set_time = s.fmu.dll.fmi2SetTime
+    set_time.argtypes, set_time.restype = [c_void_p, c_double], c_int
+    assert set_time(s.fmu.component, 0.5) == 3
+    assert "Model Exchange function" in s.log.text()
+
+
+def test_cvode_matches_co_simulation(simulate_me, simulate):
+    outputs = ["a_wb", "DLC", "z_susp_rms"]
+    me = simulate_me(stop_time=100.0, outputs=outputs)
+    cs = simulate(stop_time=100.0, output_interval=100.0, outputs=outputs)
+    for name in outputs:
+        assert rel(last(me, name), last(cs, name)) < 5e-3, name
+
+
+def test_lift_off_and_touch_down_are_located_as_state_events(simulate_me):
+    r = simulate_me(stop_time=8.0, roadClass=5, v=25.0, evaluationStart=1.0,
+                    outputs=["F_t", "F_s", "contact", "liftOffFraction"])
+    t = r["time"]
+    # fmpy records outputs twice at an event; t = 1 s is the time event of the window start.
+    events = np.flatnonzero((np.diff(t) == 0.0) & (np.abs(t[:-1] - 1.0) > 1e-9))
+    assert len(events) >= 4
+    total = r["F_t"] + r["F_s"]
+    # At every event the total tyre force is zero (the root of the first indicator).
+    assert np.max(np.abs(total[events])) < 1e-3 * r["F_s"][0]
+    assert last(r, "liftOffFraction") > 0.0
+
+
+def test_air_spring_collapse_is_an_error_at_its_event(md, unzipdir):
+    """A 1 m road step into a linear spring without lift-off drives V_e through zero; an
+    importer that integrates (explicit Euler here) sees the second indicator cross and, at the
+    event, gets fmi2Error with the reason."""
+    m = Model(md, unzipdir, roadSource=2, airSpring=2, tyreLiftOff=False)
+    m.fmu.setReal([m.vars["q_in"].valueReference], [1.0])
+    x = np.zeros(m.n)
+    buffer = (c_double * m.n)()
+    m.fmu.getContinuousStates(buffer, m.n)
+    x = np.array(buffer)
+    indicators = (c_double * 2)()
+    t, h = 0.0, 1e-5
+    for _ in range(200_000):
+        dx = m.derivatives(x)
+        x = x + h * dx
+        t += h
+        m.fmu.setTime(t)
+        m.fmu.setContinuousStates((c_double * m.n)(*x), m.n)
+        m.fmu.getEventIndicators(indicators, 2)
+        if indicators[1] <= 0.0:
+            break
+    assert indicators[1] <= 0.0, "the bag did not collapse"
+    m.fmu.enterEventMode()
+    with pytest.raises(FMICallException) as e:
+        m.fmu.newDiscreteStates()
+    assert e.value.status == 3
+    assert "the bag collapsed" in m.log.text()
+
+
+def test_linear_theory_through_model_exchange(simulate_me):
+    values = [last(simulate_me(stop_time=200.0, output_interval=0.02, airSpring=2, roadSeed=s, outputs=["a_wb", "DLC"]),
+                   "a_wb") for s in (1, 2)]
+    assert rel(np.mean(values), theory.responses()["a_wb"]) < 0.03
+
+
+@pytest.mark.parametrize("spring", [1, 2])
+def test_directional_derivatives_match_central_differences(md, unzipdir, spring):
+    m = Model(md, unzipdir, airSpring=spring, roadSource=2, evaluationStart=0.0)
+    rng = np.random.default_rng(spring)
+    x0 = np.zeros(m.n)
+    x0[:4] = [0.004, 0.05, -0.002, -0.1]
+    x0[4:12] = rng.normal(0, 0.01, 8)
+    x0[12:] = [1.0, 1e6, 1e-5, 1.0, 0.0]
+    m.fmu.setTime(1.0)
+    m.derivatives(x0)
+    q_in, dq_in = m.vars["q_in"].valueReference, m.vars["dq_in"].valueReference
+    m.fmu.setReal([q_in, dq_in], [0.001, 0.02])
+    direction = rng.normal(0, 1, m.n) * np.abs(np.where(x0 != 0, x0, 1e-3)) * 1e-3
+    direction[12:] = 0.0
+    outputs = [m.vars[n].valueReference for n in ["F_t", "a_w", "z_susp", "V_e", "p_e", "F_air", "a_s", "a_u"]]
+    unknowns = m.derivative_vrs + outputs
+    got = np.array(m.fmu.getDirectionalDerivative(unknowns, m.state_vrs, list(direction)))
+
+    def evaluate(x):
+        d = m.derivatives(x)
+        return np.concatenate([d, m.fmu.getReal(outputs)])
+
+    h = 1e-3
+    fd = (evaluate(x0 + h * direction) - evaluate(x0 - h * direction)) / (2 * h)
+    scale = np.maximum(np.abs(fd), 1e-9 * np.max(np.abs(fd)))
+    assert np.all(np.abs(got - fd) <= 1e-5 * scale + 1e-12), np.max(np.abs(got - fd) / scale)
+    # With respect to the inputs: dF_t/dq_in = k_t, dF_t/d(dq_in) = c_t (tyre on the road).
+    m.derivatives(x0)
+    f_t = m.vars["F_t"].valueReference
+    assert m.fmu.getDirectionalDerivative([f_t], [q_in], [1.0])[0] == pytest.approx(1.7933e6, rel=1e-12)
+    assert m.fmu.getDirectionalDerivative([f_t], [dq_in], [1.0])[0] == pytest.approx(2414.0, rel=1e-12)
+    with pytest.raises(FMICallException):
+        m.fmu.getDirectionalDerivative([m.vars["MTVV"].valueReference], [q_in], [1.0])
+    m.fmu.terminate()
+    m.fmu.freeInstance()
+
+
+def test_directional_derivative_in_co_simulation(slave):
+    s = slave().start(stop_time=1.0, roadSource=2)
+    s.step(0.01)
+    vrs = s.vars
+    d = s.fmu.getDirectionalDerivative([vrs["F_t"].valueReference, vrs["q"].valueReference],
+                                       [vrs["q_in"].valueReference], [1.0])
+    assert d == pytest.approx([1.7933e6, 1.0], rel=1e-12)
