@@ -1,4 +1,5 @@
-//! Random sequences of FMI calls with random arguments against up to three instances. Pointers
+//! Random sequences of FMI calls (Co-Simulation and Model Exchange) with random arguments
+//! against up to three instances of either kind. Pointers
 //! passed are always null or ones the FMU handed out (anything else is undefined behaviour for
 //! any C API); everything else is arbitrary: states, values, references, step sizes, NaN.
 #![no_main]
@@ -26,7 +27,7 @@ fn run(u: &mut Unstructured) -> Result<()> {
     let mut instances: Vec<(fmi2Component, f64, Vec<fmi2FMUstate>)> = Vec::new();
     for _ in 0..u.int_in_range(1..=64)? {
         if instances.is_empty() || (instances.len() < 3 && u.ratio(1, 16)?) {
-            let c = common::instantiate(&cb, u.arbitrary()?);
+            let c = common::instantiate_kind(&cb, u.arbitrary()?, u.int_in_range(0..=1)?);
             if !c.is_null() {
                 instances.push((c, 0.0, Vec::new()));
             }
@@ -36,7 +37,7 @@ fn run(u: &mut Unstructured) -> Result<()> {
         let (c, t, states) = &mut instances[i];
         let c = *c;
         unsafe {
-            match u.int_in_range(0..=19)? {
+            match u.int_in_range(0..=27)? {
                 0 => {
                     let stop = if u.arbitrary()? { 1.0 } else { real(u)? };
                     fmi2SetupExperiment(c, 0, 0.0, 0.0, i32::from(u.arbitrary::<bool>()?), stop);
@@ -127,6 +128,44 @@ fn run(u: &mut Unstructured) -> Result<()> {
                     let mut b = 0;
                     fmi2GetBooleanStatus(c, u.int_in_range(0..=4)?, &mut b);
                     fmi2CancelStep(c);
+                }
+                // Model Exchange (errors on a Co-Simulation instance, which is part of the test).
+                20 => {
+                    fmi2SetTime(c, real(u)?);
+                }
+                21 => {
+                    let n = if u.arbitrary()? { 17 } else { u.int_in_range(0..=20usize)? };
+                    let x: Vec<f64> = (0..n).map(|_| real(u)).collect::<Result<_>>()?;
+                    fmi2SetContinuousStates(c, x.as_ptr(), n);
+                }
+                22 => {
+                    let n = if u.arbitrary()? { 17 } else { u.int_in_range(0..=20usize)? };
+                    let mut dx = vec![0.0; n];
+                    fmi2GetDerivatives(c, dx.as_mut_ptr(), n);
+                    let mut x = vec![0.0; n];
+                    fmi2GetContinuousStates(c, x.as_mut_ptr(), n);
+                    fmi2GetNominalsOfContinuousStates(c, x.as_mut_ptr(), n);
+                }
+                23 => {
+                    let n = u.int_in_range(0..=3usize)?;
+                    let mut z = vec![0.0; n];
+                    fmi2GetEventIndicators(c, z.as_mut_ptr(), n);
+                }
+                24 => {
+                    fmi2EnterEventMode(c);
+                    let mut info = fmi::fmi2::binding::fmi2EventInfo::default();
+                    fmi2NewDiscreteStates(c, &mut info);
+                }
+                25 => {
+                    fmi2EnterContinuousTimeMode(c);
+                    let (mut enter, mut stop) = (0, 0);
+                    fmi2CompletedIntegratorStep(c, 1, &mut enter, &mut stop);
+                }
+                26 => {
+                    let unknown = [u.int_in_range(0..=90u32)?];
+                    let known = [u.int_in_range(0..=90u32)?];
+                    let mut out = [0.0];
+                    fmi2GetDirectionalDerivative(c, unknown.as_ptr(), 1, known.as_ptr(), 1, [real(u)?].as_ptr(), out.as_mut_ptr());
                 }
                 _ => {
                     let (c, _, _) = instances.swap_remove(i);

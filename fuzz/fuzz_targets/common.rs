@@ -29,12 +29,17 @@ pub fn callbacks() -> fmi2CallbackFunctions {
 }
 
 pub fn instantiate(callbacks: &fmi2CallbackFunctions, logging_on: bool) -> fmi2Component {
+    instantiate_kind(callbacks, logging_on, 1)
+}
+
+/// `kind`: 0 Model Exchange, 1 Co-Simulation.
+pub fn instantiate_kind(callbacks: &fmi2CallbackFunctions, logging_on: bool, kind: u32) -> fmi2Component {
     let name = CString::new("fuzz").unwrap();
     let guid = CString::new(GUID).unwrap();
     unsafe {
         fmi2Instantiate(
             name.as_ptr(),
-            1,
+            kind,
             guid.as_ptr(),
             c"file:///tmp".as_ptr() as *const c_char,
             callbacks,
