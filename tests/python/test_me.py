@@ -204,3 +204,26 @@ def test_directional_derivative_in_co_simulation(slave):
     d = s.fmu.getDirectionalDerivative([vrs["F_t"].valueReference, vrs["q"].valueReference],
                                        [vrs["q_in"].valueReference], [1.0])
     assert d == pytest.approx([1.7933e6, 1.0], rel=1e-12)
+
+
+def test_declared_dependencies_cover_the_jacobian(md, unzipdir):
+    """Every nonzero Jacobian entry (columns by directional derivatives with unit seeds) of a
+    state derivative is a dependency listed in ModelStructure/Derivatives, and vice versa for
+    the mechanical rows."""
+    m = Model(md, unzipdir, roadSource=2, evaluationStart=0.0)
+    x0 = np.zeros(m.n)
+    x0[:4] = [0.004, 0.05, -0.002, -0.1]
+    x0[4:12] = np.linspace(0.01, 0.08, 8)
+    m.fmu.setTime(1.0)
+    m.derivatives(x0)
+    index = {v.valueReference: i for i, v in enumerate(md.modelVariables) if v.type == "Real"}
+    knowns = m.state_vrs + [m.vars["q_in"].valueReference, m.vars["dq_in"].valueReference]
+    for d in md.derivatives:
+        declared = {index[v.valueReference] for v in d.dependencies}
+        row = [m.fmu.getDirectionalDerivative([d.variable.valueReference], [k], [1.0])[0] for k in knowns]
+        nonzero = {index[k] for k, value in zip(knowns, row) if value != 0.0}
+        assert nonzero <= declared, (d.variable.name, nonzero - declared)
+        if d.variable.name in ("vz_s", "a_s", "vz_u", "a_u"):
+            assert nonzero == declared, (d.variable.name, declared - nonzero)
+    m.fmu.terminate()
+    m.fmu.freeInstance()
