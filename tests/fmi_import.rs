@@ -227,7 +227,10 @@ fn model_description_and_platform_match_the_crate() {
         .model_exchange
         .as_ref()
         .expect("the FMU declares no ModelExchange interface");
-    assert_eq!(me.model_identifier, cs.model_identifier, "one binary for ME and CS");
+    assert_eq!(
+        me.model_identifier, cs.model_identifier,
+        "one binary for ME and CS"
+    );
 
     // The archive carries exactly the text compiled into the binary.
     let xml = std::fs::read_to_string(import.archive_path().join("modelDescription.xml"))

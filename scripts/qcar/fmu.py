@@ -31,6 +31,21 @@ COMFORT_LEVELS = {
 }
 
 
+def set_values(fmu, variables: dict, **values) -> None:
+    """Sets variables of an instantiated fmpy FMU2Slave/FMU2Model by name; enumeration
+    parameters may be given by item name."""
+    for name, value in values.items():
+        v = variables[name]
+        if name in ENUMERATIONS and isinstance(value, str):
+            value = ENUMERATIONS[name][value]
+        if v.type == "Real":
+            fmu.setReal([v.valueReference], [float(value)])
+        elif v.type == "Boolean":
+            fmu.setBoolean([v.valueReference], [bool(value)])
+        else:
+            fmu.setInteger([v.valueReference], [int(value)])
+
+
 def default_fmu_path() -> Path:
     """The FMU the build writes, or $QCAR_FMU."""
     return Path(os.environ.get("QCAR_FMU", ROOT / "target" / "fmu" / "QuarterCarAirSuspension.fmu"))

@@ -8,7 +8,7 @@ from ctypes import byref
 import numpy as np
 from fmpy.fmi2 import FMU2Slave
 
-from .fmu import ENUMERATIONS, QuarterCar
+from .fmu import QuarterCar, set_values
 from .road import Road
 
 
@@ -31,16 +31,7 @@ class Instance:
         return [self.vars[n].valueReference for n in names]
 
     def set(self, **values):
-        for name, value in values.items():
-            v = self.vars[name]
-            if name in ENUMERATIONS and isinstance(value, str):
-                value = ENUMERATIONS[name][value]
-            if v.type == "Real":
-                self.fmu.setReal([v.valueReference], [float(value)])
-            elif v.type == "Boolean":
-                self.fmu.setBoolean([v.valueReference], [bool(value)])
-            else:
-                self.fmu.setInteger([v.valueReference], [int(value)])
+        set_values(self.fmu, self.vars, **values)
 
     def get(self, *names):
         return self.fmu.getReal(self.vr(*names))

@@ -91,14 +91,9 @@ class Slave:
         self.time = 0.0
 
     def set(self, **values):
-        for name, value in values.items():
-            v = self.vars[name]
-            if v.type == "Real":
-                self.fmu.setReal([v.valueReference], [float(value)])
-            elif v.type == "Boolean":
-                self.fmu.setBoolean([v.valueReference], [bool(value)])
-            else:
-                self.fmu.setInteger([v.valueReference], [int(value)])
+        from qcar.fmu import set_values
+
+        set_values(self.fmu, self.vars, **values)
 
     def get(self, name):
         v = self.vars[name]

@@ -13,6 +13,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model
 
 import linear_theory as theory
+from qcar.fmu import set_values
 from conftest import Logger, last, rel
 
 
@@ -37,14 +38,7 @@ class Model:
         self.fmu = FMU2Model(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.modelExchange.modelIdentifier,
                              instanceName="me")
         self.fmu.instantiate(callbacks=self.log.callbacks)
-        for name, value in params.items():
-            v = self.vars[name]
-            if v.type == "Real":
-                self.fmu.setReal([v.valueReference], [float(value)])
-            elif v.type == "Boolean":
-                self.fmu.setBoolean([v.valueReference], [bool(value)])
-            else:
-                self.fmu.setInteger([v.valueReference], [int(value)])
+        set_values(self.fmu, self.vars, **params)
         self.fmu.setupExperiment(startTime=0.0, stopTime=10.0)
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
