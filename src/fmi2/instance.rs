@@ -99,19 +99,12 @@ impl State {
         self as i64
     }
 
+    /// A saved state is any but Fatal (FMU states cannot be taken in Fatal).
     fn from_code(code: i64) -> Option<State> {
-        [
-            State::Instantiated,
-            State::InitializationMode,
-            State::StepComplete,
-            State::StepFailed,
-            State::Terminated,
-            State::Error,
-            State::EventMode,
-            State::ContinuousTimeMode,
-        ]
-        .into_iter()
-        .find(|s| s.code() == code)
+        Self::ANY_BUT_FATAL
+            .iter()
+            .copied()
+            .find(|s| s.code() == code)
     }
 }
 
