@@ -1,19 +1,34 @@
 #!/usr/bin/env bash
-# Prepares a fresh Debian machine with Rust and Python 3: the C toolchain headers that the
-# fmi crate's bindgen needs (libclang), and a local virtual environment .venv with the pinned
+# Prepares a fresh Debian machine with Rust and Python 3: libclang for the fmi crate's bindgen,
+# libtbb12 for the Ecos engine, and a local virtual environment .venv with the pinned
 # Python packages of requirements.txt. Idempotent: does nothing that is already done.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
-# fmi-sys runs bindgen at build time, which needs libclang.
-if ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 && ! ldconfig -p 2>/dev/null | grep -q libclang; then
-  echo "setup: installing libclang-dev (needed by bindgen in fmi-sys)"
-  if [ "$(id -u)" = 0 ]; then
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libclang-dev >/dev/null
-  else
-    sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libclang-dev >/dev/null
-  fi
+apt_install() { # package... : installs Debian packages (as root, or through sudo)
+  local sudo=""
+  [ "$(id -u)" = 0 ] || sudo="sudo"
+  $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
+}
+
+# fmi-sys runs bindgen at build time, which loads libclang. Decide by what bindgen itself would
+# load (scripts/find_libclang.sh mirrors its search): a stock Debian machine has libclang-cpp14,
+# which is not libclang and must not count.
+if found="$(scripts/find_libclang.sh)"; then
+  [ -n "${QCAR_SETUP_VERBOSE:-}" ] && echo "setup: libclang found: $found"
+else
+  echo "setup: no libclang that bindgen can load; installing libclang-dev (needed by fmi-sys)"
+  apt_install libclang-dev
+  found="$(scripts/find_libclang.sh)" || { echo "setup: libclang-dev installed, but still no libclang found" >&2; exit 1; }
+  echo "setup: libclang installed: $found"
+fi
+
+# Ecos (PyPI ecospy), one of the co-simulation engines the test suite runs the FMU in, links
+# against oneTBB's runtime, which its wheel does not carry.
+if ! ldconfig -p 2>/dev/null | grep -q 'libtbb\.so\.12'; then
+  echo "setup: installing libtbb12 (needed by the Ecos engine, PyPI ecospy)"
+  apt_install libtbb12
 fi
 
 venv="$root/.venv"
