@@ -1,7 +1,9 @@
 //! Reads `modelDescription/modelDescription.xml` (the single source of the FMU interface),
 //! checks it, and generates `$OUT_DIR/model_description.rs`:
 //! - the final model description text with its GUID (a v5 UUID of the source text),
-//! - one Rust enum per `<Enumeration>` type,
+//! - one Rust enum per switch (`VendorAnnotations/Tool[@name="qcar"]/Switches/Switch`: an
+//!   Integer variable whose values name items; FMI 2.0 Enumerations are not used because
+//!   engines such as libcosim and Ecos ignore them),
 //! - typed structs `Parameters`, `CalculatedParameters`, `Inputs`, `Outputs` whose field names
 //!   are the variable names, with the XML start values as defaults,
 //! - the value references (`vr::NAME`), the variable table `VARIABLES` and the accessors
@@ -20,9 +22,13 @@ use quick_xml::reader::Reader;
 const SOURCE: &str = "modelDescription/modelDescription.xml";
 const GUID_PLACEHOLDER: &str = "@GUID@";
 
+/// A switch: an Integer variable whose values are named items, a Rust enum in the model.
 #[derive(Debug, Clone)]
 struct EnumType {
+    /// Name of the Rust enum.
     name: String,
+    /// The Integer variable it types.
+    variable: String,
     items: Vec<(String, i64, String)>,
 }
 
@@ -35,8 +41,9 @@ struct Variable {
     variability: String,
     initial: Option<String>,
     description: String,
-    type_name: String, // Real, Integer, Boolean, Enumeration
-    declared_type: Option<String>,
+    type_name: String, // Real, Integer, Boolean
+    /// For a switch (an Integer with named items): the name of its Rust enum.
+    switch: Option<String>,
     start: Option<String>,
     min: Option<String>,
     max: Option<String>,
@@ -79,7 +86,6 @@ fn parse(xml: &str) -> Parsed {
     let mut derivatives = Vec::new();
     let mut log_categories = Vec::new();
     let mut model_identifier = String::new();
-    let mut current_simple_type: Option<String> = None;
     let mut current_var: Option<Variable> = None;
     let mut section = String::new();
     loop {
@@ -92,7 +98,6 @@ fn parse(xml: &str) -> Parsed {
             Event::End(e) => {
                 let name = e.name().as_ref().to_owned();
                 match name.as_str() {
-                    "SimpleType" => current_simple_type = None,
                     "ScalarVariable" => variables.push(current_var.take().expect("variable")),
                     "Outputs" | "InitialUnknowns" | "Derivatives" => section.clear(),
                     _ => {}
@@ -107,20 +112,17 @@ fn parse(xml: &str) -> Parsed {
         let a = attrs(&e);
         match name.as_str() {
             "CoSimulation" => model_identifier = a["modelIdentifier"].clone(),
-            "SimpleType" => {
-                current_simple_type = Some(a["name"].clone());
-            }
-            "Enumeration" if current_var.is_none() => {
-                let type_name = current_simple_type
-                    .clone()
-                    .expect("Enumeration outside SimpleType");
-                enums.push(EnumType {
-                    name: type_name,
-                    items: Vec::new(),
-                });
-            }
+            "Enumeration" | "SimpleType" => panic!(
+                "modelDescription.xml: {name} is not used (engines ignore FMI 2.0 Enumerations); \
+                 declare a switch as an Integer variable with a Switch in VendorAnnotations"
+            ),
+            "Switch" => enums.push(EnumType {
+                name: a["type"].clone(),
+                variable: a["variable"].clone(),
+                items: Vec::new(),
+            }),
             "Item" => {
-                let en = enums.last_mut().expect("Item outside Enumeration");
+                let en = enums.last_mut().expect("Item outside Switch");
                 en.items.push((
                     a["name"].clone(),
                     a["value"].parse().expect("Item value must be an integer"),
@@ -146,7 +148,7 @@ fn parse(xml: &str) -> Parsed {
                     initial: a.get("initial").cloned(),
                     description: a.get("description").cloned().unwrap_or_default(),
                     type_name: String::new(),
-                    declared_type: None,
+                    switch: None,
                     start: None,
                     min: None,
                     max: None,
@@ -163,10 +165,9 @@ fn parse(xml: &str) -> Parsed {
                     panic!("ScalarVariable {} has no type element", a["name"]);
                 }
             }
-            "Real" | "Integer" | "Boolean" | "Enumeration" | "String" if current_var.is_some() => {
+            "Real" | "Integer" | "Boolean" | "String" if current_var.is_some() => {
                 let var = current_var.as_mut().expect("variable");
                 var.type_name = name.clone();
-                var.declared_type = a.get("declaredType").cloned();
                 var.start = a.get("start").cloned();
                 var.min = a.get("min").cloned();
                 var.max = a.get("max").cloned();
@@ -189,6 +190,13 @@ fn parse(xml: &str) -> Parsed {
             }
             _ => {}
         }
+    }
+    for en in &enums {
+        let var = variables
+            .iter_mut()
+            .find(|v| v.name == en.variable)
+            .unwrap_or_else(|| panic!("Switch for unknown variable {}", en.variable));
+        var.switch = Some(en.name.clone());
     }
     Parsed {
         model_identifier,
@@ -213,15 +221,8 @@ fn check(p: &Parsed) {
             v.name
         );
         assert!(!v.type_name.is_empty(), "variable {} has no type", v.name);
-        if v.type_name == "Enumeration" {
-            let t = v
-                .declared_type
-                .as_ref()
-                .expect("Enumeration without declaredType");
-            assert!(
-                p.enums.iter().any(|e| &e.name == t),
-                "unknown declaredType {t}"
-            );
+        if let Some(t) = &v.switch {
+            check_switch(v, p.enums.iter().find(|e| &e.name == t).expect("switch"));
         }
         let needs_start = matches!(v.causality.as_str(), "parameter" | "input")
             || v.initial.as_deref() == Some("exact");
@@ -286,20 +287,69 @@ fn check(p: &Parsed) {
     );
 }
 
+/// A switch is an Integer whose min/max span its items and whose description lists them
+/// ("1 = A, 2 = B, ..."), so that an importer that shows only FMI attributes still tells the
+/// user what each value means.
+fn check_switch(v: &Variable, en: &EnumType) {
+    assert_eq!(
+        v.type_name, "Integer",
+        "switch {} must be an Integer",
+        v.name
+    );
+    let values: Vec<i64> = en.items.iter().map(|i| i.1).collect();
+    let lowest = values.iter().min().expect("switch without items");
+    let highest = values.iter().max().expect("switch without items");
+    assert_eq!(
+        v.min.as_deref().map(|m| m.parse::<i64>().expect("min")),
+        Some(*lowest),
+        "min of switch {} must be its lowest item",
+        v.name
+    );
+    assert_eq!(
+        v.max.as_deref().map(|m| m.parse::<i64>().expect("max")),
+        Some(*highest),
+        "max of switch {} must be its highest item",
+        v.name
+    );
+    for (name, value, _) in &en.items {
+        assert!(
+            v.description.contains(&format!("{value} = {name}")),
+            "description of switch {} must list \"{value} = {name}\"",
+            v.name
+        );
+    }
+}
+
 /// Which variables a generated accessor covers.
 type Filter = dyn Fn(&Variable) -> bool;
 
 fn rust_type(v: &Variable) -> String {
     match v.type_name.as_str() {
         "Real" => "f64".into(),
-        "Integer" => "i32".into(),
+        "Integer" => match &v.switch {
+            Some(t) => t.clone(),
+            None => "i32".into(),
+        },
         "Boolean" => "bool".into(),
-        "Enumeration" => v.declared_type.clone().expect("declared type"),
         other => panic!("type {other} of {} is not supported", v.name),
     }
 }
 
 fn rust_value(v: &Variable, enums: &[EnumType]) -> String {
+    if let Some(t) = &v.switch {
+        let en = enums.iter().find(|e| &e.name == t).expect("enum");
+        let item = match v.start.as_deref() {
+            Some(s) => {
+                let value: i64 = s.parse().expect("switch start");
+                en.items
+                    .iter()
+                    .find(|i| i.1 == value)
+                    .expect("start is no item")
+            }
+            None => &en.items[0],
+        };
+        return format!("{t}::{}", item.0);
+    }
     match (v.type_name.as_str(), v.start.as_deref()) {
         ("Real", Some(s)) => {
             let x: f64 = s.parse().expect("Real start");
@@ -310,21 +360,6 @@ fn rust_value(v: &Variable, enums: &[EnumType]) -> String {
         ("Integer", None) => "0".into(),
         ("Boolean", Some(s)) => (s == "true" || s == "1").to_string(),
         ("Boolean", None) => "false".into(),
-        ("Enumeration", start) => {
-            let t = v.declared_type.as_ref().expect("declared type");
-            let en = enums.iter().find(|e| &e.name == t).expect("enum");
-            let item = match start {
-                Some(s) => {
-                    let value: i64 = s.parse().expect("Enumeration start");
-                    en.items
-                        .iter()
-                        .find(|i| i.1 == value)
-                        .expect("start is no item")
-                }
-                None => &en.items[0],
-            };
-            format!("{t}::{}", item.0)
-        }
         _ => unreachable!(),
     }
 }
@@ -383,8 +418,8 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
     for en in &p.enums {
         writeln!(
             o,
-            "\n/// Enumeration type `{}` of the model description.",
-            en.name
+            "\n/// Switch `{}` of the model description (an Integer variable with named values).",
+            en.variable
         )
         .unwrap();
         writeln!(
@@ -515,11 +550,11 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
     for v in vars {
         let base = match v.type_name.as_str() {
             "Real" => "BaseType::Real",
-            "Integer" | "Enumeration" => "BaseType::Integer",
+            "Integer" => "BaseType::Integer",
             "Boolean" => "BaseType::Boolean",
             _ => "BaseType::String",
         };
-        let allowed = match &v.declared_type {
+        let allowed = match &v.switch {
             Some(t) => format!("Some({t}::ALLOWED)"),
             None => "None".into(),
         };
@@ -542,7 +577,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
     for (i, v) in vars.iter().enumerate() {
         let base = match v.type_name.as_str() {
             "Real" => "BaseType::Real",
-            "Integer" | "Enumeration" => "BaseType::Integer",
+            "Integer" => "BaseType::Integer",
             "Boolean" => "BaseType::Boolean",
             _ => "BaseType::String",
         };
@@ -565,7 +600,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
         "\n#[allow(clippy::match_single_binding)]\nimpl Variables {{"
     )
     .unwrap();
-    let is_integer = |v: &Variable| v.type_name == "Integer" || v.type_name == "Enumeration";
+    let is_integer = |v: &Variable| v.type_name == "Integer";
     let getters: [(&str, &str, &Filter); 3] = [
         ("real", "f64", &|v| v.type_name == "Real"),
         ("integer", "i32", &is_integer),
@@ -579,11 +614,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
         .unwrap();
         writeln!(o, "    pub fn get_{kind}(&self, value_reference: u32) -> Option<{ty}> {{ match value_reference {{").unwrap();
         for v in vars.iter().filter(|v| include(v)) {
-            let cast = if v.type_name == "Enumeration" {
-                " as i32"
-            } else {
-                ""
-            };
+            let cast = if v.switch.is_some() { " as i32" } else { "" };
             writeln!(o, "        {} => Some({}{cast}),", v.vr, field_of(v)).unwrap();
         }
         writeln!(o, "        _ => None }} }}").unwrap();
@@ -608,18 +639,20 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
         writeln!(o, "        _ => false }} }}").unwrap();
         writeln!(
             o,
-            "    /// Writes {which} Integer/Enumeration variable: `Err(())` for a value that is no"
+            "    /// Writes {which} Integer variable: `Err(())` for a value that is no item of a switch,"
         )
         .unwrap();
-        writeln!(o, "    /// enumeration item, `Ok(false)` if there is no such variable with this reference.").unwrap();
+        writeln!(
+            o,
+            "    /// `Ok(false)` if there is no such variable with this reference."
+        )
+        .unwrap();
         writeln!(o, "    #[allow(clippy::result_unit_err)]").unwrap();
         writeln!(o, "    pub fn {prefix}_integer(&mut self, value_reference: u32, value: i32) -> Result<bool, ()> {{ match value_reference {{").unwrap();
         for v in vars.iter().filter(|v| is_integer(v) && include(v)) {
-            let value = match &v.declared_type {
-                Some(t) if v.type_name == "Enumeration" => {
-                    format!("{t}::from_i32(value).ok_or(())?")
-                }
-                _ => "value".to_string(),
+            let value = match &v.switch {
+                Some(t) => format!("{t}::from_i32(value).ok_or(())?"),
+                None => "value".to_string(),
             };
             writeln!(
                 o,

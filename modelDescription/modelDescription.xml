@@ -59,43 +59,6 @@
     <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/></Unit>
   </UnitDefinitions>
 
-  <TypeDefinitions>
-    <SimpleType name="AirSpringModel" description="Air-spring force law">
-      <Enumeration>
-        <Item name="Nonlinear" value="1" description="Polytropic gas p_e V_e^n = const with stroke-dependent volume and area (eqs. 4, 9)"/>
-        <Item name="Linear" value="2" description="Constant stiffness k_air0 of eq. 8 at design height"/>
-      </Enumeration>
-    </SimpleType>
-    <SimpleType name="RoadSource" description="Where the road elevation under the tyre comes from">
-      <Enumeration>
-        <Item name="Internal" value="1" description="ISO 8608 random road generated inside the FMU (roadClass, roadSeed, n_min, n_max)"/>
-        <Item name="External" value="2" description="Road elevation and its rate from the inputs q_in and dq_in"/>
-      </Enumeration>
-    </SimpleType>
-    <SimpleType name="RoadClass" description="ISO 8608 road class; Gd(n0) is the geometric mean of the class">
-      <Enumeration>
-        <Item name="A" value="1" description="Gd(n0) = 16e-6 m3 (very good)"/>
-        <Item name="B" value="2" description="Gd(n0) = 64e-6 m3 (good)"/>
-        <Item name="C" value="3" description="Gd(n0) = 256e-6 m3 (average)"/>
-        <Item name="D" value="4" description="Gd(n0) = 1024e-6 m3 (poor)"/>
-        <Item name="E" value="5" description="Gd(n0) = 4096e-6 m3 (very poor)"/>
-        <Item name="F" value="6" description="Gd(n0) = 16384e-6 m3"/>
-        <Item name="G" value="7" description="Gd(n0) = 65536e-6 m3"/>
-        <Item name="H" value="8" description="Gd(n0) = 262144e-6 m3"/>
-      </Enumeration>
-    </SimpleType>
-    <SimpleType name="ComfortLevel" description="ISO 2631-1 Annex C comfort reaction, non-overlapping bands at 0.315, 0.63, 1.0, 1.6, 2.5 m/s2">
-      <Enumeration>
-        <Item name="NotUncomfortable" value="1" description="a_wb &lt; 0.315 m/s2"/>
-        <Item name="ALittleUncomfortable" value="2" description="0.315 &lt;= a_wb &lt; 0.63 m/s2"/>
-        <Item name="FairlyUncomfortable" value="3" description="0.63 &lt;= a_wb &lt; 1.0 m/s2"/>
-        <Item name="Uncomfortable" value="4" description="1.0 &lt;= a_wb &lt; 1.6 m/s2"/>
-        <Item name="VeryUncomfortable" value="5" description="1.6 &lt;= a_wb &lt; 2.5 m/s2"/>
-        <Item name="ExtremelyUncomfortable" value="6" description="a_wb &gt;= 2.5 m/s2"/>
-      </Enumeration>
-    </SimpleType>
-  </TypeDefinitions>
-
   <LogCategories>
     <Category name="logStatusWarning" description="Messages logged with status fmi2Warning"/>
     <Category name="logStatusDiscard" description="Messages logged with status fmi2Discard"/>
@@ -107,6 +70,41 @@
   </LogCategories>
 
   <DefaultExperiment startTime="0" stopTime="200" stepSize="0.005"/>
+
+  <VendorAnnotations>
+    <!-- The switches are Integer variables (libcosim and Ecos ignore FMI 2.0 enumeration
+         variables); their item names stay machine-readable here. -->
+    <Tool name="qcar">
+      <Switches>
+        <Switch variable="airSpring" type="AirSpringModel" description="Air-spring force law">
+          <Item name="Nonlinear" value="1" description="Polytropic gas p_e V_e^n = const with stroke-dependent volume and area (eqs. 4, 9)"/>
+          <Item name="Linear" value="2" description="Constant stiffness k_air0 of eq. 8 at design height"/>
+        </Switch>
+        <Switch variable="roadSource" type="RoadSource" description="Where the road elevation under the tyre comes from">
+          <Item name="Internal" value="1" description="ISO 8608 random road generated inside the FMU (roadClass, roadSeed, n_min, n_max)"/>
+          <Item name="External" value="2" description="Road elevation and its rate from the inputs q_in and dq_in"/>
+        </Switch>
+        <Switch variable="roadClass" type="RoadClass" description="ISO 8608 road class; Gd(n0) is the geometric mean of the class">
+          <Item name="A" value="1" description="Gd(n0) = 16e-6 m3 (very good)"/>
+          <Item name="B" value="2" description="Gd(n0) = 64e-6 m3 (good)"/>
+          <Item name="C" value="3" description="Gd(n0) = 256e-6 m3 (average)"/>
+          <Item name="D" value="4" description="Gd(n0) = 1024e-6 m3 (poor)"/>
+          <Item name="E" value="5" description="Gd(n0) = 4096e-6 m3 (very poor)"/>
+          <Item name="F" value="6" description="Gd(n0) = 16384e-6 m3"/>
+          <Item name="G" value="7" description="Gd(n0) = 65536e-6 m3"/>
+          <Item name="H" value="8" description="Gd(n0) = 262144e-6 m3"/>
+        </Switch>
+        <Switch variable="comfortLevel" type="ComfortLevel" description="ISO 2631-1 Annex C comfort reaction, non-overlapping bands at 0.315, 0.63, 1.0, 1.6, 2.5 m/s2">
+          <Item name="NotUncomfortable" value="1" description="a_wb &lt; 0.315 m/s2"/>
+          <Item name="ALittleUncomfortable" value="2" description="0.315 &lt;= a_wb &lt; 0.63 m/s2"/>
+          <Item name="FairlyUncomfortable" value="3" description="0.63 &lt;= a_wb &lt; 1.0 m/s2"/>
+          <Item name="Uncomfortable" value="4" description="1.0 &lt;= a_wb &lt; 1.6 m/s2"/>
+          <Item name="VeryUncomfortable" value="5" description="1.6 &lt;= a_wb &lt; 2.5 m/s2"/>
+          <Item name="ExtremelyUncomfortable" value="6" description="a_wb &gt;= 2.5 m/s2"/>
+        </Switch>
+      </Switches>
+    </Tool>
+  </VendorAnnotations>
 
   <ModelVariables>
     <!-- 1 --><ScalarVariable name="m_s" valueReference="0" causality="parameter" variability="fixed" description="Sprung mass (vehicle body), paper m_b"><Real unit="kg" start="4871" min="0"/></ScalarVariable>
@@ -122,13 +120,13 @@
     <!-- 11 --><ScalarVariable name="alpha" valueReference="10" causality="parameter" variability="fixed" description="Volume change per unit suspension extension, dV_e/dz (eq. 9 with the physical sign); the default equals A_0"><Real unit="m2" start="0.0906" min="0"/></ScalarVariable>
     <!-- 12 --><ScalarVariable name="beta" valueReference="11" causality="parameter" variability="fixed" description="Effective-area change per unit suspension compression, dA_e/d(compression) (eq. 8 term p_g dA_e/dz)"><Real unit="m" start="0"/></ScalarVariable>
     <!-- 13 --><ScalarVariable name="g" valueReference="12" causality="parameter" variability="fixed" description="Gravitational acceleration"><Real unit="m/s2" start="9.81" min="0"/></ScalarVariable>
-    <!-- 14 --><ScalarVariable name="airSpring" valueReference="13" causality="parameter" variability="fixed" description="Air-spring force law: Nonlinear (eqs. 4, 9) or Linear (eq. 8 stiffness)"><Enumeration declaredType="AirSpringModel" start="1"/></ScalarVariable>
+    <!-- 14 --><ScalarVariable name="airSpring" valueReference="13" causality="parameter" variability="fixed" description="Air-spring force law: 1 = Nonlinear (eqs. 4, 9), 2 = Linear (eq. 8 stiffness)"><Integer start="1" min="1" max="2"/></ScalarVariable>
     <!-- 15 --><ScalarVariable name="levelling" valueReference="14" causality="parameter" variability="fixed" description="If true, the bag pressure is set so that the static air-spring force carries the sprung weight: p_static = m_s g / A_0"><Boolean start="false"/></ScalarVariable>
     <!-- 16 --><ScalarVariable name="tyreLiftOff" valueReference="15" causality="parameter" variability="fixed" description="If true, the total tyre force never becomes tensile and the wheel may leave the road"><Boolean start="true"/></ScalarVariable>
-    <!-- 17 --><ScalarVariable name="roadSource" valueReference="16" causality="parameter" variability="fixed" description="Road elevation from the internal ISO 8608 generator or from the inputs q_in, dq_in"><Enumeration declaredType="RoadSource" start="1"/></ScalarVariable>
+    <!-- 17 --><ScalarVariable name="roadSource" valueReference="16" causality="parameter" variability="fixed" description="Road elevation under the tyre: 1 = Internal (the ISO 8608 generator), 2 = External (the inputs q_in, dq_in)"><Integer start="1" min="1" max="2"/></ScalarVariable>
     <!-- 18 --><ScalarVariable name="v" valueReference="17" causality="parameter" variability="fixed" description="Vehicle forward speed (internal road: x = v t)"><Real unit="m/s" start="20" min="0"/></ScalarVariable>
     <!-- 19 --><ScalarVariable name="maxSolverStep" valueReference="18" causality="parameter" variability="fixed" description="Largest internal RK4 substep inside fmi2DoStep, 0.1 us to 1 ms (see the sample-rate limit in the README)"><Real unit="s" start="0.001" min="1e-7" max="0.001"/></ScalarVariable>
-    <!-- 20 --><ScalarVariable name="roadClass" valueReference="19" causality="parameter" variability="fixed" description="ISO 8608 road class A to H (internal road)"><Enumeration declaredType="RoadClass" start="2"/></ScalarVariable>
+    <!-- 20 --><ScalarVariable name="roadClass" valueReference="19" causality="parameter" variability="fixed" description="ISO 8608 road class of the internal road: 1 = A, 2 = B, 3 = C, 4 = D, 5 = E, 6 = F, 7 = G, 8 = H"><Integer start="2" min="1" max="8"/></ScalarVariable>
     <!-- 21 --><ScalarVariable name="roadSeed" valueReference="20" causality="parameter" variability="fixed" description="Seed of the random phases and frequency jitter of the internal road"><Integer start="1"/></ScalarVariable>
     <!-- 22 --><ScalarVariable name="n_min" valueReference="21" causality="parameter" variability="fixed" description="Lowest spatial frequency of the internal road"><Real unit="1/m" start="0.011" min="0"/></ScalarVariable>
     <!-- 23 --><ScalarVariable name="n_max" valueReference="22" causality="parameter" variability="fixed" description="Highest spatial frequency of the internal road"><Real unit="1/m" start="2.83" min="0" max="100"/></ScalarVariable>
@@ -165,7 +163,7 @@
     <!-- 54 --><ScalarVariable name="a_wb" valueReference="52" causality="output" variability="continuous" description="r.m.s. of a_w over the evaluation window, eq. 11"><Real unit="m/s2"/></ScalarVariable>
     <!-- 55 --><ScalarVariable name="DLC" valueReference="53" causality="output" variability="continuous" description="Dynamic load coefficient F_t_rms / F_s, eq. 12"><Real unit="1"/></ScalarVariable>
     <!-- 56 --><ScalarVariable name="F_t_rms" valueReference="54" causality="output" variability="continuous" description="r.m.s. of the dynamic tyre force over the evaluation window"><Real unit="N"/></ScalarVariable>
-    <!-- 57 --><ScalarVariable name="comfortLevel" valueReference="55" causality="output" variability="discrete" description="ISO 2631-1 Annex C comfort reaction for the current a_wb"><Enumeration declaredType="ComfortLevel"/></ScalarVariable>
+    <!-- 57 --><ScalarVariable name="comfortLevel" valueReference="55" causality="output" variability="discrete" description="ISO 2631-1 Annex C comfort reaction for the current a_wb: 1 = NotUncomfortable, 2 = ALittleUncomfortable, 3 = FairlyUncomfortable, 4 = Uncomfortable, 5 = VeryUncomfortable, 6 = ExtremelyUncomfortable"><Integer min="1" max="6"/></ScalarVariable>
     <!-- 58 --><ScalarVariable name="VDV" valueReference="56" causality="output" variability="continuous" description="Vibration dose value (integral of a_w^4 dt)^(1/4) over the window, ISO 2631-1 6.3.2"><Real unit="m/s1.75"/></ScalarVariable>
     <!-- 59 --><ScalarVariable name="MTVV" valueReference="57" causality="output" variability="continuous" description="Maximum transient vibration value: largest 1 s running r.m.s. of a_w in the window, ISO 2631-1 6.3.1 (Co-Simulation only; 0 in Model Exchange)"><Real unit="m/s2"/></ScalarVariable>
     <!-- 60 --><ScalarVariable name="crestFactor" valueReference="58" causality="output" variability="continuous" description="Peak |a_w| over a_wb in the window, ISO 2631-1 6.2.1 (in Model Exchange the peak is sampled at completed integrator steps and events)"><Real unit="1"/></ScalarVariable>

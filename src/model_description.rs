@@ -54,7 +54,8 @@ pub struct VariableInfo {
     pub unit: &'static str,
     pub min: Option<f64>,
     pub max: Option<f64>,
-    /// For enumerations: the allowed items, e.g. "1 (Nonlinear), 2 (Linear)".
+    /// For switches (Integers with named items): the allowed items, e.g.
+    /// "1 (Nonlinear), 2 (Linear)".
     pub enumeration_items: Option<&'static str>,
 }
 

@@ -4,6 +4,7 @@ logging, instances, reset and the physics checks, all through fmpy on the packag
 from __future__ import annotations
 
 import ctypes
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
@@ -34,7 +35,7 @@ def test_archive_layout(fmu_path):
     assert "binaries/linux64/QuarterCarAirSuspension.so" in names
 
 
-def test_model_description_is_complete(md):
+def test_model_description_is_complete(md, fmu_path):
     assert md.fmiVersion == "2.0"
     assert md.coSimulation.modelIdentifier == "QuarterCarAirSuspension"
     assert md.coSimulation.canHandleVariableCommunicationStepSize
@@ -44,11 +45,22 @@ def test_model_description_is_complete(md):
         assert v.description, v.name
         if v.type == "Real" and v.causality != "local":
             assert v.unit or v.declaredType, v.name
-    enum_types = {t.name: [i.name for i in t.items] for t in md.typeDefinitions if t.type == "Enumeration"}
-    assert enum_types["AirSpringModel"] == ["Nonlinear", "Linear"]
-    assert enum_types["RoadSource"] == ["Internal", "External"]
-    assert enum_types["RoadClass"] == list("ABCDEFGH")
-    assert len(enum_types["ComfortLevel"]) == 6
+    # Switches are Integers (libcosim and Ecos ignore Enumerations); the item names are in the
+    # vendor annotation, and min/max span the items.
+    assert not [t for t in md.typeDefinitions if t.type == "Enumeration"]
+    root = ET.fromstring(zipfile.ZipFile(fmu_path).read("modelDescription.xml"))
+    switches = {s.get("variable"): [(i.get("name"), int(i.get("value"))) for i in s.iter("Item")]
+                for s in root.findall("VendorAnnotations/Tool[@name='qcar']/Switches/Switch")}
+    assert [n for n, _ in switches["airSpring"]] == ["Nonlinear", "Linear"]
+    assert [n for n, _ in switches["roadSource"]] == ["Internal", "External"]
+    assert [n for n, _ in switches["roadClass"]] == list("ABCDEFGH")
+    assert len(switches["comfortLevel"]) == 6
+    by_name = {v.name: v for v in md.modelVariables}
+    for name, items in switches.items():
+        v = by_name[name]
+        assert v.type == "Integer", name
+        assert (int(v.min), int(v.max)) == (items[0][1], items[-1][1]), name
+        assert all(f"{value} = {item}" in v.description for item, value in items), name
     assert float(md.defaultExperiment.stopTime) >= 100
     outputs = [v for v in md.modelVariables if v.causality == "output"]
     assert [u.variable for u in md.outputs] == outputs
