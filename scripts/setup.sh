@@ -14,13 +14,14 @@ apt_install() { # package... : installs Debian packages (as root, or through sud
 
 # fmi-sys runs bindgen at build time, which loads libclang. Decide by what bindgen itself would
 # load (scripts/find_libclang.sh mirrors its search): a stock Debian machine has libclang-cpp14,
-# which is not libclang and must not count.
-if found="$(scripts/find_libclang.sh)"; then
+# which is not libclang and must not count. QCAR_SYSROOT (tests only) points the detection at a
+# fake directory tree (tests/python/test_setup.py).
+if found="$(scripts/find_libclang.sh "${QCAR_SYSROOT:-}")"; then
   [ -n "${QCAR_SETUP_VERBOSE:-}" ] && echo "setup: libclang found: $found"
 else
   echo "setup: no libclang that bindgen can load; installing libclang-dev (needed by fmi-sys)"
   apt_install libclang-dev
-  found="$(scripts/find_libclang.sh)" || { echo "setup: libclang-dev installed, but still no libclang found" >&2; exit 1; }
+  found="$(scripts/find_libclang.sh "${QCAR_SYSROOT:-}")" || { echo "setup: libclang-dev installed, but still no libclang found" >&2; exit 1; }
   echo "setup: libclang installed: $found"
 fi
 
