@@ -84,6 +84,117 @@ include!(concat!(env!("OUT_DIR"), "/model_description.rs"));
 mod tests {
     use super::*;
 
+    /// Names, base types and value references as published before the model description was
+    /// generated from a declarative source (issue 14). They are the public interface: every
+    /// variable keeps its reference forever, new variables take new ones.
+    const PUBLISHED: &[(&str, BaseType, u32)] = &[
+        ("m_s", BaseType::Real, 0),
+        ("m_u", BaseType::Real, 1),
+        ("c", BaseType::Real, 2),
+        ("k_t", BaseType::Real, 3),
+        ("c_t", BaseType::Real, 4),
+        ("p_a", BaseType::Real, 5),
+        ("p_0", BaseType::Real, 6),
+        ("V_0", BaseType::Real, 7),
+        ("A_0", BaseType::Real, 8),
+        ("n", BaseType::Real, 9),
+        ("alpha", BaseType::Real, 10),
+        ("beta", BaseType::Real, 11),
+        ("g", BaseType::Real, 12),
+        ("airSpring", BaseType::Integer, 13),
+        ("levelling", BaseType::Boolean, 14),
+        ("tyreLiftOff", BaseType::Boolean, 15),
+        ("roadSource", BaseType::Integer, 16),
+        ("v", BaseType::Real, 17),
+        ("maxSolverStep", BaseType::Real, 18),
+        ("roadClass", BaseType::Integer, 19),
+        ("roadSeed", BaseType::Integer, 20),
+        ("n_min", BaseType::Real, 21),
+        ("n_max", BaseType::Real, 22),
+        ("roadHarmonics", BaseType::Integer, 23),
+        ("roadLength", BaseType::Real, 24),
+        ("evaluationStart", BaseType::Real, 25),
+        ("p_static", BaseType::Real, 26),
+        ("k_air0", BaseType::Real, 27),
+        ("f_body", BaseType::Real, 28),
+        ("f_wheel", BaseType::Real, 29),
+        ("F_s", BaseType::Real, 30),
+        ("roadRmsTheory", BaseType::Real, 31),
+        ("roadMemoryBytes", BaseType::Integer, 32),
+        ("roadPeriod", BaseType::Real, 62),
+        ("q_in", BaseType::Real, 33),
+        ("dq_in", BaseType::Real, 34),
+        ("z_s", BaseType::Real, 35),
+        ("z_u", BaseType::Real, 36),
+        ("vz_s", BaseType::Real, 37),
+        ("vz_u", BaseType::Real, 38),
+        ("a_s", BaseType::Real, 39),
+        ("a_u", BaseType::Real, 40),
+        ("z_susp", BaseType::Real, 41),
+        ("V_e", BaseType::Real, 42),
+        ("p_e", BaseType::Real, 43),
+        ("k_air", BaseType::Real, 44),
+        ("F_air", BaseType::Real, 45),
+        ("F_t", BaseType::Real, 46),
+        ("contact", BaseType::Boolean, 47),
+        ("q", BaseType::Real, 48),
+        ("dq", BaseType::Real, 49),
+        ("x", BaseType::Real, 50),
+        ("a_w", BaseType::Real, 51),
+        ("a_wb", BaseType::Real, 52),
+        ("DLC", BaseType::Real, 53),
+        ("F_t_rms", BaseType::Real, 54),
+        ("comfortLevel", BaseType::Integer, 55),
+        ("VDV", BaseType::Real, 56),
+        ("MTVV", BaseType::Real, 57),
+        ("crestFactor", BaseType::Real, 58),
+        ("z_susp_rms", BaseType::Real, 59),
+        ("liftOffFraction", BaseType::Real, 60),
+        ("evaluationTime", BaseType::Real, 61),
+        ("evaluation", BaseType::Boolean, 63),
+        ("wk_x1", BaseType::Real, 64),
+        ("wk_x2", BaseType::Real, 65),
+        ("wk_x3", BaseType::Real, 66),
+        ("wk_x4", BaseType::Real, 67),
+        ("wk_x5", BaseType::Real, 68),
+        ("wk_x6", BaseType::Real, 69),
+        ("wk_x7", BaseType::Real, 70),
+        ("wk_x8", BaseType::Real, 71),
+        ("int_aw2", BaseType::Real, 72),
+        ("int_Ft2", BaseType::Real, 73),
+        ("int_z2", BaseType::Real, 74),
+        ("int_aw4", BaseType::Real, 75),
+        ("int_off", BaseType::Real, 76),
+        ("der(wk_x1)", BaseType::Real, 77),
+        ("der(wk_x2)", BaseType::Real, 78),
+        ("der(wk_x3)", BaseType::Real, 79),
+        ("der(wk_x4)", BaseType::Real, 80),
+        ("der(wk_x5)", BaseType::Real, 81),
+        ("der(wk_x6)", BaseType::Real, 82),
+        ("der(wk_x7)", BaseType::Real, 83),
+        ("der(wk_x8)", BaseType::Real, 84),
+        ("der(int_aw2)", BaseType::Real, 85),
+        ("der(int_Ft2)", BaseType::Real, 86),
+        ("der(int_z2)", BaseType::Real, 87),
+        ("der(int_aw4)", BaseType::Real, 88),
+        ("der(int_off)", BaseType::Real, 89),
+    ];
+
+    #[test]
+    fn published_value_references_never_change() {
+        for &(name, base_type, value_reference) in PUBLISHED {
+            let row = VARIABLES
+                .iter()
+                .find(|v| v.name == name)
+                .unwrap_or_else(|| panic!("published variable {name} is gone"));
+            assert_eq!(
+                (row.base_type, row.value_reference),
+                (base_type, value_reference),
+                "{name}"
+            );
+        }
+    }
+
     #[test]
     fn value_references_resolve_to_their_rows() {
         for (i, v) in VARIABLES.iter().enumerate() {
