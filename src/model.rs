@@ -18,7 +18,7 @@ use nalgebra::SVector;
 
 use crate::comfort::{self, MTVV_BIN, MTVV_BINS, RunningRms, WK_STATES, WkFilter};
 use crate::model_description::{
-    AirSpringModel, BaseType, Causality, RoadSource, VARIABLES, Variables, vr,
+    AirSpringModel, BaseType, Causality, Outputs, Parameters, RoadSource, VARIABLES, Variables, vr,
 };
 use crate::physics::{
     Accelerations, AirSpring, AirSpringError, AirSpringKind, MechanicalState, QuarterCar,
@@ -386,13 +386,13 @@ impl Model {
         Ok(())
     }
 
-    fn road_length(&self) -> f64 {
-        let p = &self.variables.parameters;
-        if p.roadLength > 0.0 {
-            p.roadLength
+    /// The road to generate: `roadLength`, or what `v` covers until the stop time.
+    fn road_length(&self, road_length: f64, v: f64) -> f64 {
+        if road_length > 0.0 {
+            road_length
         } else {
             match self.stop_time {
-                Some(stop) if stop > self.start_time => p.v * (stop - self.start_time),
+                Some(stop) if stop > self.start_time => v * (stop - self.start_time),
                 _ => DEFAULT_ROAD_LENGTH,
             }
         }
@@ -401,57 +401,85 @@ impl Model {
     /// Builds the configuration from the parameters, computes the calculated parameters, puts
     /// the car at rest in static equilibrium on the road's initial elevation and computes the
     /// outputs there. Returns notes worth logging.
+    #[allow(non_snake_case)]
+    #[deny(unused_variables)]
     pub fn initialize(&mut self) -> Result<Vec<String>, ModelError> {
         self.config = None;
         self.validate()?;
         let mut notes = Vec::new();
-        let p = self.variables.parameters.clone();
-        let p_static = if p.levelling {
-            p.m_s * p.g / p.A_0
-        } else {
-            p.p_0
-        };
-        let static_load = (p.m_s + p.m_u) * p.g;
+        // Every parameter bound by name: a parameter added to the model description that the
+        // model does not read is an unused variable, which fails the build.
+        let Parameters {
+            m_s,
+            m_u,
+            c,
+            k_t,
+            c_t,
+            p_a,
+            p_0,
+            V_0,
+            A_0,
+            n,
+            alpha,
+            beta,
+            g,
+            airSpring,
+            levelling,
+            tyreLiftOff,
+            roadSource,
+            v,
+            maxSolverStep,
+            roadClass,
+            roadSeed,
+            n_min,
+            n_max,
+            roadHarmonics,
+            roadLength,
+            evaluationStart,
+            evaluation,
+        } = self.variables.parameters.clone();
+        let p_static = if levelling { m_s * g / A_0 } else { p_0 };
+        let static_load = (m_s + m_u) * g;
         let car = QuarterCar {
-            m_s: p.m_s,
-            m_u: p.m_u,
-            c: p.c,
+            m_s,
+            m_u,
+            c,
             air_spring: AirSpring {
-                kind: match p.airSpring {
+                kind: match airSpring {
                     AirSpringModel::Nonlinear => AirSpringKind::Nonlinear,
                     AirSpringModel::Linear => AirSpringKind::Linear,
                 },
                 p_static,
-                p_a: p.p_a,
-                v_0: p.V_0,
-                a_0: p.A_0,
-                alpha: p.alpha,
-                beta: p.beta,
-                n: p.n,
+                p_a,
+                v_0: V_0,
+                a_0: A_0,
+                alpha,
+                beta,
+                n,
             },
             tyre: Tyre {
-                k_t: p.k_t,
-                c_t: p.c_t,
+                k_t,
+                c_t,
                 static_load,
-                lift_off: p.tyreLiftOff,
+                lift_off: tyreLiftOff,
             },
         };
-        let gd_n0 = road::class_gd_n0(p.roadClass as usize - 1);
-        let road = match p.roadSource {
+        let gd_n0 = road::class_gd_n0(roadClass as usize - 1);
+        let road = match roadSource {
             RoadSource::Internal => {
                 let spec = RoadSpec {
                     gd_n0,
-                    n_min: p.n_min,
-                    n_max: p.n_max,
-                    harmonics: p.roadHarmonics as usize,
-                    seed: u64::from(p.roadSeed as u32),
-                    length: self.road_length(),
+                    n_min,
+                    n_max,
+                    harmonics: roadHarmonics as usize,
+                    seed: u64::from(roadSeed as u32),
+                    length: self.road_length(roadLength, v),
                 };
                 let profile = RoadProfile::generate(&spec)
                     .map_err(|e| ModelError::InvalidParameters(e.to_string()))?;
                 notes.push(format!(
                     "road: class {}, {} harmonics, {} nodes at {:.4} m, length {:.0} m, {} bytes",
-                    p.roadClass.name(),
+                    roadClass.name(),
                     profile.harmonics,
                     profile.nodes(),
                     profile.spacing(),
@@ -467,7 +495,7 @@ impl Model {
                 }
                 RoadInput::Internal {
                     profile: Arc::new(profile),
-                    speed: p.v,
+                    speed: v,
                 }
             }
             RoadSource::External => RoadInput::External,
@@ -479,7 +507,7 @@ impl Model {
         calc.f_body = f_body;
         calc.f_wheel = f_wheel;
         calc.F_s = static_load;
-        calc.roadRmsTheory = road::band_variance(gd_n0, p.n_min, p.n_max).sqrt();
+        calc.roadRmsTheory = road::band_variance(gd_n0, n_min, n_max).sqrt();
         calc.roadPeriod = match &road {
             RoadInput::Internal { profile, .. } => profile.length(),
             RoadInput::External => 0.0,
@@ -494,10 +522,10 @@ impl Model {
             car,
             wk: WkFilter::iso2631_wk(),
             road,
-            max_step: p.maxSolverStep,
+            max_step: maxSolverStep,
             start_time: self.start_time,
-            evaluation_start: self.start_time + p.evaluationStart,
-            evaluate: p.evaluation,
+            evaluation_start: self.start_time + evaluationStart,
+            evaluate: evaluation,
         };
         let q0 = config
             .road_at(self.start_time, &self.external_road(self.start_time))
@@ -1071,6 +1099,7 @@ impl Model {
         result
     }
 
+    #[allow(non_snake_case)]
     fn update_outputs(&mut self, cfg: &Config, external: &ExternalRoad) -> Result<(), ModelError> {
         let sim = &self.sim;
         let in_window = sim.time >= cfg.evaluation_start;
@@ -1089,27 +1118,6 @@ impl Model {
             .air_spring
             .state_at(y[Z_S] - y[Z_U], now.acc.pressure)
             .map_err(discard)?;
-        let o = &mut self.variables.outputs;
-        o.z_s = y[Z_S];
-        o.z_u = y[Z_U];
-        o.vz_s = y[VZ_S];
-        o.vz_u = y[VZ_U];
-        o.a_s = now.acc.a_s;
-        o.a_u = now.acc.a_u;
-        o.z_susp = y[Z_S] - y[Z_U];
-        o.V_e = spring.volume;
-        o.p_e = spring.pressure;
-        o.k_air = spring.stiffness;
-        o.F_air = spring.force;
-        o.F_t = now.acc.tyre.dynamic;
-        o.contact = now.acc.tyre.contact;
-        o.q = now.road.q;
-        o.dq = now.road.dq;
-        o.x = match &cfg.road {
-            RoadInput::Internal { speed, .. } => speed * (sim.time - cfg.start_time),
-            RoadInput::External => self.variables.parameters.v * (sim.time - cfg.start_time),
-        };
-        o.a_w = now.a_w;
         let t_w = sim.window_time;
         let mean = |integral: f64| {
             if t_w > 0.0 {
@@ -1118,20 +1126,42 @@ impl Model {
                 0.0
             }
         };
-        o.a_wb = mean(y[INT_AW2]).sqrt();
-        o.F_t_rms = mean(y[INT_FT2]).sqrt();
-        o.DLC = o.F_t_rms / cfg.car.tyre.static_load;
-        o.z_susp_rms = mean(y[INT_Z2]).sqrt();
-        o.VDV = y[INT_AW4].max(0.0).powf(0.25);
-        o.MTVV = sim.running.maximum;
-        o.crestFactor = if o.a_wb > 0.0 {
-            sim.peak_a_w / o.a_wb
-        } else {
-            0.0
+        let a_wb = mean(y[INT_AW2]).sqrt();
+        let F_t_rms = mean(y[INT_FT2]).sqrt();
+        // One struct literal: an output added to the model description that is not computed
+        // here fails the build.
+        self.variables.outputs = Outputs {
+            z_s: y[Z_S],
+            z_u: y[Z_U],
+            vz_s: y[VZ_S],
+            vz_u: y[VZ_U],
+            a_s: now.acc.a_s,
+            a_u: now.acc.a_u,
+            z_susp: y[Z_S] - y[Z_U],
+            V_e: spring.volume,
+            p_e: spring.pressure,
+            k_air: spring.stiffness,
+            F_air: spring.force,
+            F_t: now.acc.tyre.dynamic,
+            contact: now.acc.tyre.contact,
+            q: now.road.q,
+            dq: now.road.dq,
+            x: match &cfg.road {
+                RoadInput::Internal { speed, .. } => speed * (sim.time - cfg.start_time),
+                RoadInput::External => self.variables.parameters.v * (sim.time - cfg.start_time),
+            },
+            a_w: now.a_w,
+            a_wb,
+            DLC: F_t_rms / cfg.car.tyre.static_load,
+            F_t_rms,
+            comfortLevel: comfort::comfort_level(a_wb),
+            VDV: y[INT_AW4].max(0.0).powf(0.25),
+            MTVV: sim.running.maximum,
+            crestFactor: if a_wb > 0.0 { sim.peak_a_w / a_wb } else { 0.0 },
+            z_susp_rms: mean(y[INT_Z2]).sqrt(),
+            liftOffFraction: mean(y[INT_OFF]),
+            evaluationTime: t_w,
         };
-        o.liftOffFraction = mean(y[INT_OFF]);
-        o.evaluationTime = t_w;
-        o.comfortLevel = comfort::comfort_level(o.a_wb);
         Ok(())
     }
 }
