@@ -64,6 +64,25 @@ pub struct AirSpringState {
     pub stiffness: f64,
 }
 
+/// Derivatives of the spring's state with respect to the stroke z (per metre of extension),
+/// at one stroke: the forward-mode Jacobian of [`AirSpring::state_at`], next to the law it
+/// differentiates so that the two cannot drift apart.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AirSpringSlopes {
+    /// dV_e/dz = alpha (eq. 9), m2.
+    pub volume: f64,
+    /// dA_e/dz = -beta (eq. 9), m.
+    pub area: f64,
+    /// dp_e/dz, Pa/m: `-n p_e alpha / V_e` from eq. 4; the linear spring's pressure is the
+    /// tangent of eq. 4 at design height, `-n (p_static + p_a) alpha / V_0`.
+    pub pressure: f64,
+    /// dF/dz = -k_air (eq. 7), N/m.
+    pub force: f64,
+    /// dk_air/dz, N/m2: eq. 7 differentiated, `n alpha d(p_e A_e / V_e)/dz + beta dp_e/dz`;
+    /// zero for the linear spring.
+    pub stiffness: f64,
+}
+
 /// A stroke the spring cannot take.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum AirSpringError {
@@ -126,10 +145,17 @@ impl AirSpring {
         })
     }
 
+    /// Effective volume `V_0 + alpha z` at stroke `z` (eq. 9), whether or not the bag can take
+    /// it: the collapse event indicator of Model Exchange (zero at collapse).
+    #[inline]
+    pub fn volume(&self, z: f64) -> f64 {
+        self.v_0 + self.alpha * z
+    }
+
     /// Effective volume and area at stroke `z`, or the reason the bag cannot take it.
     #[inline]
     fn geometry(&self, z: f64) -> Result<(f64, f64), AirSpringError> {
-        let volume = self.v_0 + self.alpha * z;
+        let volume = self.volume(z);
         if volume <= 0.0 || !volume.is_finite() {
             return Err(AirSpringError::VolumeCollapsed { stroke: z, volume });
         }
@@ -175,6 +201,38 @@ impl AirSpring {
                 }
             }
         })
+    }
+}
+
+impl AirSpring {
+    /// The derivatives of `state` (the spring at some stroke, from [`AirSpring::state_at`])
+    /// with respect to the stroke.
+    pub fn slopes(&self, state: &AirSpringState) -> AirSpringSlopes {
+        match self.kind {
+            AirSpringKind::Nonlinear => {
+                let (p, a, v) = (state.pressure, state.area, state.volume);
+                let pressure = -self.n * p * self.alpha / v;
+                // k = n p alpha A / V + (p - p_a) beta, with dA/dz = -beta, dV/dz = alpha.
+                let stiffness = self.n
+                    * self.alpha
+                    * (pressure * a / v - p * self.beta / v - p * a * self.alpha / (v * v))
+                    + self.beta * pressure;
+                AirSpringSlopes {
+                    volume: self.alpha,
+                    area: -self.beta,
+                    pressure,
+                    force: -state.stiffness,
+                    stiffness,
+                }
+            }
+            AirSpringKind::Linear => AirSpringSlopes {
+                volume: self.alpha,
+                area: -self.beta,
+                pressure: -self.static_absolute_pressure() * self.n * self.alpha / self.v_0,
+                force: -state.stiffness,
+                stiffness: 0.0,
+            },
+        }
     }
 }
 
@@ -302,5 +360,41 @@ mod tests {
         ));
         let msg = s.evaluate(z).unwrap_err().to_string();
         assert!(msg.contains("V_e"), "{msg}");
+    }
+
+    #[test]
+    fn slopes_are_the_central_differences_of_the_law() {
+        for kind in [AirSpringKind::Nonlinear, AirSpringKind::Linear] {
+            for beta in [0.0, 0.08, -0.1] {
+                let s = paper_spring(kind, beta);
+                for z in [-0.2, -0.03, 0.0, 0.02, 0.15] {
+                    let h = 1e-6;
+                    let (plus, minus) = (s.evaluate(z + h).unwrap(), s.evaluate(z - h).unwrap());
+                    let fd = |f: fn(&AirSpringState) -> f64| (f(&plus) - f(&minus)) / (2.0 * h);
+                    let slopes = s.slopes(&s.evaluate(z).unwrap());
+                    let pairs = [
+                        ("volume", slopes.volume, fd(|x| x.volume)),
+                        ("area", slopes.area, fd(|x| x.area)),
+                        ("pressure", slopes.pressure, fd(|x| x.pressure)),
+                        ("force", slopes.force, fd(|x| x.force)),
+                        ("stiffness", slopes.stiffness, fd(|x| x.stiffness)),
+                    ];
+                    for (name, analytic, numeric) in pairs {
+                        let scale = numeric.abs().max(1e-6 * slopes.force.abs()).max(1e-9);
+                        assert!(
+                            (analytic - numeric).abs() <= 1e-5 * scale,
+                            "{kind:?} beta={beta} z={z} {name}: {analytic} vs {numeric}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn volume_indicator_is_the_geometry() {
+        let s = paper_spring(AirSpringKind::Nonlinear, 0.0);
+        assert_eq!(s.volume(0.01), s.evaluate(0.01).unwrap().volume);
+        assert_eq!(s.volume(-s.v_0 / s.alpha), 0.0);
     }
 }

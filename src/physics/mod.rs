@@ -10,6 +10,8 @@ pub mod air_spring;
 pub mod quarter_car;
 pub mod tyre;
 
-pub use air_spring::{AirSpring, AirSpringError, AirSpringKind, AirSpringState};
-pub use quarter_car::{Accelerations, MechanicalState, QuarterCar, RoadPoint};
+pub use air_spring::{AirSpring, AirSpringError, AirSpringKind, AirSpringSlopes, AirSpringState};
+pub use quarter_car::{
+    AccelerationDerivatives, Accelerations, MechanicalState, QuarterCar, RoadPoint,
+};
 pub use tyre::{Tyre, TyreForce};

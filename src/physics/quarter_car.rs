@@ -10,9 +10,9 @@
 
 #![forbid(unsafe_code)]
 
-use nalgebra::{Matrix2, SymmetricEigen};
+use nalgebra::{Matrix2, Matrix4, SymmetricEigen};
 
-use super::air_spring::{AirSpring, AirSpringError};
+use super::air_spring::{AirSpring, AirSpringError, AirSpringSlopes};
 use super::tyre::{Tyre, TyreForce};
 
 #[derive(Clone, Debug, PartialEq)]
@@ -56,7 +56,60 @@ pub struct Accelerations {
     pub damper_force: f64,
 }
 
+/// Forward-mode derivatives of eqs. 1-2 along a direction in the state and the road.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AccelerationDerivatives {
+    /// Of the dynamic air-spring force, N.
+    pub spring_force: f64,
+    /// Of the dynamic tyre force, N.
+    pub tyre_force: f64,
+    pub a_s: f64,
+    pub a_u: f64,
+}
+
 impl QuarterCar {
+    /// Derivatives of [`QuarterCar::accelerations`] along `d` (state) and `d_road` (q, dq), at
+    /// the instant whose spring slopes and tyre force are given: eqs. 1-2 differentiated, with
+    /// the laws' own derivatives ([`AirSpring::slopes`], [`Tyre::slopes`]).
+    pub fn acceleration_derivatives(
+        &self,
+        spring: &AirSpringSlopes,
+        tyre: &TyreForce,
+        d: &MechanicalState,
+        d_road: RoadPoint,
+    ) -> AccelerationDerivatives {
+        let spring_force = spring.force * (d.z_s - d.z_u);
+        let suspension = spring_force - self.c * (d.vz_s - d.vz_u);
+        let (k_t, c_t) = self.tyre.slopes(tyre);
+        let tyre_force = k_t * (d_road.q - d.z_u) + c_t * (d_road.dq - d.vz_u);
+        AccelerationDerivatives {
+            spring_force,
+            tyre_force,
+            a_s: suspension / self.m_s,
+            a_u: (tyre_force - suspension) / self.m_u,
+        }
+    }
+
+    /// The Jacobian of eqs. 1-2 in the state (z_s, vz_s, z_u, vz_u) with the road held, for a
+    /// spring stiffness `k_air` and the tyre in contact or not: the linearisation whose
+    /// eigenvalues give the car's modes.
+    pub fn linearisation(&self, k_air: f64, contact: bool) -> Matrix4<f64> {
+        let (k_t, c_t) = if contact {
+            (self.tyre.k_t, self.tyre.c_t)
+        } else {
+            (0.0, 0.0)
+        };
+        let (m_s, m_u, c) = (self.m_s, self.m_u, self.c);
+        #[rustfmt::skip]
+        let a = Matrix4::new(
+            0.0, 1.0, 0.0, 0.0,
+            -k_air / m_s, -c / m_s, k_air / m_s, c / m_s,
+            0.0, 0.0, 0.0, 1.0,
+            k_air / m_u, c / m_u, -(k_air + k_t) / m_u, -(c + c_t) / m_u,
+        );
+        a
+    }
+
     pub fn accelerations(
         &self,
         state: &MechanicalState,
@@ -182,6 +235,94 @@ mod tests {
             + car.tyre.k_t * s.z_u * s.vz_u;
         let dissipation = -(car.c * dz * dz + car.tyre.c_t * s.vz_u * s.vz_u);
         assert!((power - dissipation).abs() < 1e-6 * dissipation.abs());
+    }
+
+    /// The analytic derivatives of eqs. 1-2 are their central differences, in contact and in
+    /// the air, for both springs.
+    #[test]
+    fn acceleration_derivatives_are_the_central_differences() {
+        for kind in [AirSpringKind::Nonlinear, AirSpringKind::Linear] {
+            let mut car = paper_car(kind);
+            car.air_spring.beta = 0.05;
+            let states = [
+                MechanicalState {
+                    z_s: 0.01,
+                    vz_s: 0.3,
+                    z_u: -0.004,
+                    vz_u: -0.2,
+                },
+                // Well above the road: the wheel is in the air.
+                MechanicalState {
+                    z_s: 0.05,
+                    vz_s: 0.1,
+                    z_u: 0.08,
+                    vz_u: 0.5,
+                },
+            ];
+            let road = RoadPoint { q: 0.001, dq: 0.02 };
+            let f = |s: &MechanicalState, r: RoadPoint| car.accelerations(s, r).unwrap();
+            for s in states {
+                let acc = f(&s, road);
+                let spring = car.air_spring.evaluate(s.z_s - s.z_u).unwrap();
+                let slopes = car.air_spring.slopes(&spring);
+                let jac = car.linearisation(spring.stiffness, acc.tyre.contact);
+                let h = 1e-7;
+                for i in 0..6 {
+                    let mut e = [0.0; 6];
+                    e[i] = 1.0;
+                    let d = MechanicalState {
+                        z_s: e[0],
+                        vz_s: e[1],
+                        z_u: e[2],
+                        vz_u: e[3],
+                    };
+                    let d_road = RoadPoint { q: e[4], dq: e[5] };
+                    let shift = |sign: f64| {
+                        let st = MechanicalState {
+                            z_s: s.z_s + sign * h * d.z_s,
+                            vz_s: s.vz_s + sign * h * d.vz_s,
+                            z_u: s.z_u + sign * h * d.z_u,
+                            vz_u: s.vz_u + sign * h * d.vz_u,
+                        };
+                        let r = RoadPoint {
+                            q: road.q + sign * h * d_road.q,
+                            dq: road.dq + sign * h * d_road.dq,
+                        };
+                        f(&st, r)
+                    };
+                    let (p, m) = (shift(1.0), shift(-1.0));
+                    let analytic = car.acceleration_derivatives(&slopes, &acc.tyre, &d, d_road);
+                    let pairs = [
+                        (analytic.a_s, (p.a_s - m.a_s) / (2.0 * h)),
+                        (analytic.a_u, (p.a_u - m.a_u) / (2.0 * h)),
+                        (
+                            analytic.spring_force,
+                            (p.spring_force - m.spring_force) / (2.0 * h),
+                        ),
+                        (
+                            analytic.tyre_force,
+                            (p.tyre.dynamic - m.tyre.dynamic) / (2.0 * h),
+                        ),
+                    ];
+                    for (a, n) in pairs {
+                        assert!(
+                            (a - n).abs() <= 1e-5 * n.abs().max(1.0),
+                            "{kind:?} {i}: {a} vs {n}"
+                        );
+                    }
+                    if i < 4 {
+                        assert!(
+                            (jac[(1, i)] - analytic.a_s).abs()
+                                <= 1e-12 * analytic.a_s.abs().max(1.0)
+                        );
+                        assert!(
+                            (jac[(3, i)] - analytic.a_u).abs()
+                                <= 1e-12 * analytic.a_u.abs().max(1.0)
+                        );
+                    }
+                }
+            }
+        }
     }
 
     mod properties {
