@@ -148,78 +148,103 @@ pub(super) fn validate(p: &Parameters) -> Result<(), ModelError> {
     Ok(())
 }
 
-/// Length of the internal road: `roadLength`, or what the experiment drives, or the default.
-fn road_length(p: &Parameters, start_time: f64, stop_time: Option<f64>) -> f64 {
-    if p.roadLength > 0.0 {
-        p.roadLength
+/// Length of the internal road: `roadLength`, or what the experiment drives at `v`, or the
+/// default.
+fn road_length(road_length: f64, v: f64, start_time: f64, stop_time: Option<f64>) -> f64 {
+    if road_length > 0.0 {
+        road_length
     } else {
         match stop_time {
-            Some(stop) if stop > start_time => p.v * (stop - start_time),
+            Some(stop) if stop > start_time => v * (stop - start_time),
             _ => DEFAULT_ROAD_LENGTH,
         }
-    }
-}
-
-/// The car of eqs. 1-12 with the static pressure in use (levelling or p_0).
-fn quarter_car(p: &Parameters) -> QuarterCar {
-    let p_static = if p.levelling {
-        p.m_s * p.g / p.A_0
-    } else {
-        p.p_0
-    };
-    QuarterCar {
-        m_s: p.m_s,
-        m_u: p.m_u,
-        c: p.c,
-        air_spring: AirSpring {
-            kind: match p.airSpring {
-                AirSpringModel::Nonlinear => AirSpringKind::Nonlinear,
-                AirSpringModel::Linear => AirSpringKind::Linear,
-            },
-            p_static,
-            p_a: p.p_a,
-            v_0: p.V_0,
-            a_0: p.A_0,
-            alpha: p.alpha,
-            beta: p.beta,
-            n: p.n,
-        },
-        tyre: Tyre {
-            k_t: p.k_t,
-            c_t: p.c_t,
-            static_load: (p.m_s + p.m_u) * p.g,
-            lift_off: p.tyreLiftOff,
-        },
     }
 }
 
 impl Config {
     /// Validates the parameters and builds the configuration for an experiment starting at
     /// `start_time`.
+    #[allow(non_snake_case)]
+    #[deny(unused_variables)]
     pub fn build(
         p: &Parameters,
         start_time: f64,
         stop_time: Option<f64>,
     ) -> Result<Built, ModelError> {
         validate(p)?;
+        // Every parameter bound by name, no `..`: a parameter added to the model description
+        // that the model does not read is an unused variable, which fails the build.
+        let Parameters {
+            m_s,
+            m_u,
+            c,
+            k_t,
+            c_t,
+            p_a,
+            p_0,
+            V_0,
+            A_0,
+            n,
+            alpha,
+            beta,
+            g,
+            airSpring,
+            levelling,
+            tyreLiftOff,
+            roadSource,
+            v,
+            maxSolverStep,
+            roadClass,
+            roadSeed,
+            n_min,
+            n_max,
+            roadHarmonics,
+            roadLength,
+            evaluationStart,
+            evaluation,
+        } = p.clone();
         let mut notes = Vec::new();
-        let car = quarter_car(p);
-        let gd_n0 = road::class_gd_n0(p.roadClass as usize - 1);
-        let road = match p.roadSource {
+        // The car of eqs. 1-12 with the static pressure in use (levelling or p_0).
+        let car = QuarterCar {
+            m_s,
+            m_u,
+            c,
+            air_spring: AirSpring {
+                kind: match airSpring {
+                    AirSpringModel::Nonlinear => AirSpringKind::Nonlinear,
+                    AirSpringModel::Linear => AirSpringKind::Linear,
+                },
+                p_static: if levelling { m_s * g / A_0 } else { p_0 },
+                p_a,
+                v_0: V_0,
+                a_0: A_0,
+                alpha,
+                beta,
+                n,
+            },
+            tyre: Tyre {
+                k_t,
+                c_t,
+                static_load: (m_s + m_u) * g,
+                lift_off: tyreLiftOff,
+            },
+        };
+        let gd_n0 = road::class_gd_n0(roadClass as usize - 1);
+        let road = match roadSource {
             RoadSource::Internal => {
                 let spec = RoadSpec {
                     gd_n0,
-                    n_min: p.n_min,
-                    n_max: p.n_max,
-                    harmonics: p.roadHarmonics as usize,
-                    seed: u64::from(p.roadSeed as u32),
-                    length: road_length(p, start_time, stop_time),
+                    n_min,
+                    n_max,
+                    harmonics: roadHarmonics as usize,
+                    seed: u64::from(roadSeed as u32),
+                    length: road_length(roadLength, v, start_time, stop_time),
                 };
                 let profile = RoadProfile::generate(&spec)
                     .map_err(|e| ModelError::InvalidParameters(e.to_string()))?;
                 notes.push(format!(
                     "road: class {}, {} harmonics, {} nodes at {:.4} m, length {:.0} m, {} bytes",
-                    p.roadClass.name(),
+                    roadClass.name(),
                     profile.harmonics,
                     profile.nodes(),
                     profile.spacing(),
@@ -235,7 +260,7 @@ impl Config {
                 }
                 RoadInput::Internal {
                     profile: Arc::new(profile),
-                    speed: p.v,
+                    speed: v,
                 }
             }
             RoadSource::External => RoadInput::External,
@@ -247,7 +272,7 @@ impl Config {
             f_body,
             f_wheel,
             F_s: car.tyre.static_load,
-            roadRmsTheory: road::band_variance(gd_n0, p.n_min, p.n_max).sqrt(),
+            roadRmsTheory: road::band_variance(gd_n0, n_min, n_max).sqrt(),
             roadPeriod: match &road {
                 RoadInput::Internal { profile, .. } => profile.length(),
                 RoadInput::External => 0.0,
@@ -263,10 +288,10 @@ impl Config {
             car,
             wk: WkFilter::iso2631_wk(),
             road,
-            max_step: p.maxSolverStep,
+            max_step: maxSolverStep,
             start_time,
-            evaluation_start: start_time + p.evaluationStart,
-            evaluate: p.evaluation,
+            evaluation_start: start_time + evaluationStart,
+            evaluate: evaluation,
         };
         Ok(Built {
             config,
