@@ -1,0 +1,112 @@
+"""Runs the packaged FMU in one open co-simulation engine and prints what it saw as JSON.
+
+Each engine loads native libraries into the process (libcosimc, libecosc, the FMU itself), so
+the tests run this file as a subprocess: a crash in an engine fails one test with its output
+instead of taking pytest down.
+
+    python engine_runner.py libcosim|ecos FMU '{"roadClass": 3, "v": 20.0}' STOP STEP
+
+prints {"variables": {name: type}, "values": {name: value at STOP}, "time": t_end}, where
+`variables` is every variable the engine exposes by name and `values` the outputs of READ_BACK that it exposes, read back.
+Python types in the start values choose the FMI type: float Real, bool Boolean, int Integer.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+# Outputs read back after the run (Real and Integer ones, as the engine sees them).
+READ_BACK = ("a_wb", "DLC", "F_t_rms", "VDV", "z_s", "comfortLevel")
+INSTANCE = "car"
+
+
+def run_libcosim(fmu: str, start: dict, stop: float, step: float) -> dict:
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    nanos = round(step * 1e9)  # libcosim counts time in integer nanoseconds
+    execution = CosimExecution.from_step_size(step_size=nanos)
+    slave = CosimLocalSlave(fmu_path=fmu, instance_name=INSTANCE)
+    index = execution.add_local_slave(local_slave=slave)
+    variables = {v.name.decode(): v for v in execution.slave_variables(index)}
+    types = {n: CosimVariableType(v.type) for n, v in variables.items()}
+    for name, value in start.items():
+        var = variables[name]
+        if types[name] == CosimVariableType.REAL:
+            execution.real_initial_value(index, var.reference, float(value))
+        elif types[name] == CosimVariableType.INTEGER:
+            execution.integer_initial_value(index, var.reference, int(value))
+        elif types[name] == CosimVariableType.BOOLEAN:
+            execution.boolean_initial_value(index, var.reference, bool(value))
+        else:
+            raise TypeError(f"{name}: type {types[name]} not handled")
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer=observer)
+    if not execution.simulate_until(target_time=round(stop * 1e9)):
+        raise RuntimeError("libcosim: simulate_until failed")
+    values = {}
+    for name in (n for n in READ_BACK if n in variables):
+        var = variables[name]
+        if types[name] == CosimVariableType.REAL:
+            values[name] = observer.last_real_values(index, [var.reference])[0]
+        else:
+            values[name] = observer.last_integer_values(index, [var.reference])[0]
+    status = execution.status()
+    return {
+        "variables": {n: t.name for n, t in types.items()},
+        "values": values,
+        "time": status.current_time * 1e-9,
+    }
+
+
+def run_ecos(fmu: str, start: dict, stop: float, step: float, names: dict) -> dict:
+    from ecospy.EcosSimulation import EcosSimulation
+    from ecospy.EcosSimulationStructure import EcosSimulationStructure
+    from ecospy.lib import EcosLib
+
+    EcosLib.set_log_level("err")
+    getters = {"Real": "get_real", "Integer": "get_integer", "Enumeration": "get_integer", "Boolean": "get_bool"}
+    with EcosSimulationStructure() as structure:
+        structure.add_model(INSTANCE, fmu)
+        structure.add_parameter_set("start", {f"{INSTANCE}::{n}": v for n, v in start.items()})
+        with EcosSimulation(structure=structure, step_size=step) as sim:
+            if not sim.init(parameter_set="start"):
+                raise RuntimeError(f"ecos: init failed: {EcosLib.get_last_error()}")
+            # Ecos has no listing call: a variable is seen when its typed getter answers by name.
+            seen = {}
+            for name, fmi_type in names.items():
+                try:
+                    getattr(sim, getters[fmi_type])(f"{INSTANCE}::{name}")
+                except Exception:  # noqa: BLE001, S112 (ecospy raises a bare Exception for an unknown name)
+                    continue
+                seen[name] = fmi_type
+            sim.step_until(stop)
+            values = {}
+            for name in (n for n in READ_BACK if n in seen):
+                values[name] = getattr(sim, getters[names[name]])(f"{INSTANCE}::{name}")
+            return {"variables": seen, "values": values, "time": sim.get_time()}
+
+
+def main(argv: list[str]) -> int:
+    engine, fmu, start_json, stop, step = argv[1:6]
+    start = json.loads(start_json)
+    if engine == "libcosim":
+        result = run_libcosim(fmu, start, float(stop), float(step))
+    elif engine == "ecos":
+        from fmpy import read_model_description
+
+        names = {v.name: v.type for v in read_model_description(fmu).modelVariables}
+        result = run_ecos(fmu, start, float(stop), float(step), names)
+    else:
+        raise SystemExit(f"unknown engine {engine!r}: libcosim or ecos")
+    print("RESULT " + json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
