@@ -13,4 +13,4 @@ CARGO_TARGET_DIR=target/trivial cargo run --release --quiet --features trivial-m
   --bin package-fmu -- --out target/trivial/fmu >/dev/null
 cargo bench --quiet --bench step -- --warm-up-time 1 --measurement-time "${BENCH_SECONDS:-3}" >/dev/null 2>&1
 .venv/bin/python scripts/bench_report.py
-.venv/bin/python scripts/bench_python.py
+.venv/bin/qcar bench

@@ -19,7 +19,9 @@ def main() -> int:
     base = estimate("doStep_1ms", "hand_written_linear")
     default = estimate("doStep_1ms", "default")
     print("fmi2DoStep(1 ms) through the C ABI (criterion mean):")
-    print(f"  {'configuration':22s} {'ns':>8s} {'x hand-written':>15s} {'x default':>10s} {'x real time at 1 kHz':>22s}")
+    print(
+        f"  {'configuration':22s} {'ns':>8s} {'x hand-written':>15s} {'x default':>10s} {'x real time at 1 kHz':>22s}"
+    )
     for name in steps:
         ns = estimate("doStep_1ms", name)
         print(f"  {name:22s} {ns:8.1f} {ns / base:15.2f} {ns / default:10.2f} {1e6 / ns:22.0f}")

@@ -43,3 +43,14 @@ if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.txt
   echo "$want" > "$stamp"
 fi
+
+# The qcar package (pyproject.toml, code in scripts/qcar) and its `qcar` command, installed in
+# editable mode so that the venv runs this checkout's code; redone when pyproject.toml changes
+# or the venv's install points at another checkout.
+qcar_stamp="$venv/.qcar-install"
+qcar_want="$root $(sha256sum pyproject.toml | cut -d' ' -f1)"
+if [ "$(cat "$qcar_stamp" 2>/dev/null || true)" != "$qcar_want" ] || [ ! -x "$venv/bin/qcar" ]; then
+  echo "setup: installing the qcar package (editable) into .venv"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$root"
+  echo "$qcar_want" > "$qcar_stamp"
+fi

@@ -12,13 +12,14 @@ SOURCE = Path(__file__).resolve().parents[1] / "modelDescription" / "modelDescri
 
 def table() -> str:
     root = ET.parse(SOURCE).getroot()
-    rows = ["| # | name | causality | type | unit | start | description |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| # | name | causality | type | unit | start | description |", "|---|---|---|---|---|---|---|"]
     for i, v in enumerate(root.find("ModelVariables"), start=1):
         t = v[0]
         kind = t.get("declaredType") or t.tag
-        rows.append(f"| {i} | `{v.get('name')}` | {v.get('causality')} | {kind} | {t.get('unit', '')} | "
-                    f"{t.get('start', '')} | {v.get('description')} |")
+        rows.append(
+            f"| {i} | `{v.get('name')}` | {v.get('causality')} | {kind} | {t.get('unit', '')} | "
+            f"{t.get('start', '')} | {v.get('description')} |"
+        )
     return "\n".join(rows)
 
 

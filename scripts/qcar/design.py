@@ -32,13 +32,30 @@ def pareto(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(front)
 
 
-def explore(fmu: Path, out: Path, V_0=None, c=None, dlc_max=0.12, travel_max=0.008, scheduler=None,
-            workers=2, stop_time=200.0, road_class="B", v=20.0, progress=True) -> dict:
+def explore(
+    fmu: Path,
+    out: Path,
+    V_0=None,
+    c=None,
+    dlc_max=0.12,
+    travel_max=0.008,
+    scheduler=None,
+    workers=2,
+    stop_time=200.0,
+    road_class="B",
+    v=20.0,
+    progress=True,
+) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     V_0 = list(np.geomspace(0.01, 0.12, 6)) if V_0 is None else V_0
     c = list(np.linspace(5e3, 4e4, 6)) if c is None else c
-    grid = {"V_0": [float(x) for x in V_0], "c": [float(x) for x in c], "levelling": [True],
-            "roadClass": [road_class], "v": [v]}
+    grid = {
+        "V_0": [float(x) for x in V_0],
+        "c": [float(x) for x in c],
+        "levelling": [True],
+        "roadClass": [road_class],
+        "v": [v],
+    }
     table = out / "design_grid.csv"
     counts = sweep(fmu, grid, table, scheduler=scheduler, workers=workers, stop_time=stop_time, progress=progress)
     df = load_table(table)
@@ -50,13 +67,20 @@ def explore(fmu: Path, out: Path, V_0=None, c=None, dlc_max=0.12, travel_max=0.0
     sc = ax.scatter(df["DLC"], df["a_wb"], c=df["V_0"] * 1e3, cmap="viridis", s=30 + df["c"] / 500)
     ax.plot(front["DLC"], front["a_wb"], "k--", lw=1, label="Pareto front")
     if best:
-        ax.plot(best["DLC"], best["a_wb"], "r*", ms=16,
-                label=f"best: V_0 = {best['V_0'] * 1e3:.1f} L, c = {best['c'] / 1e3:.1f} kN s/m")
+        ax.plot(
+            best["DLC"],
+            best["a_wb"],
+            "r*",
+            ms=16,
+            label=f"best: V_0 = {best['V_0'] * 1e3:.1f} L, c = {best['c'] / 1e3:.1f} kN s/m",
+        )
     ax.axvline(dlc_max, color="C3", lw=0.8, ls=":", label=f"DLC bound {dlc_max}")
     ax.set_xlabel("DLC")
     ax.set_ylabel("a_wb [m/s²]")
-    ax.set_title(f"Levelled air-spring volume and damping, class {road_class}, {v:.0f} m/s\n"
-                 f"(marker size ~ c; travel bound z_susp_rms <= {travel_max * 1e3:.0f} mm)")
+    ax.set_title(
+        f"Levelled air-spring volume and damping, class {road_class}, {v:.0f} m/s\n"
+        f"(marker size ~ c; travel bound z_susp_rms <= {travel_max * 1e3:.0f} mm)"
+    )
     fig.colorbar(sc, label="V_0 [L]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)

@@ -1,4 +1,5 @@
-"""Loading and running the FMU with fmpy, without per-script boilerplate."""
+"""Loading and running the FMU with fmpy: parameters checked against the model description,
+the FMU's own log message in every error."""
 
 from __future__ import annotations
 
@@ -8,47 +9,41 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import extract, simulate_fmu
+from fmpy.fmi1 import FMICallException
 
-ROOT = Path(__file__).resolve().parents[2]
-
-#: Enumeration parameters can be given by item name; the FMU takes the integer value.
-ENUMERATIONS = {
-    "airSpring": {"Nonlinear": 1, "Linear": 2},
-    "roadSource": {"Internal": 1, "External": 2},
-    "roadClass": {c: i + 1 for i, c in enumerate("ABCDEFGH")},
-}
+from .errors import FMUError
+from .instance import Instance, Logger, set_values  # noqa: F401 (set_values is public here)
+from .model import ModelInfo
 
 #: Outputs that summarise a run (their last value is the result of the evaluation window).
 SUMMARY_OUTPUTS = [
-    "a_wb", "DLC", "F_t_rms", "comfortLevel", "VDV", "MTVV", "crestFactor",
-    "z_susp_rms", "liftOffFraction", "evaluationTime",
+    "a_wb",
+    "DLC",
+    "F_t_rms",
+    "comfortLevel",
+    "VDV",
+    "MTVV",
+    "crestFactor",
+    "z_susp_rms",
+    "liftOffFraction",
+    "evaluationTime",
 ]
 
-COMFORT_LEVELS = {
-    1: "Not uncomfortable", 2: "A little uncomfortable", 3: "Fairly uncomfortable",
-    4: "Uncomfortable", 5: "Very uncomfortable", 6: "Extremely uncomfortable",
-}
-
-
-def set_values(fmu, variables: dict, **values) -> None:
-    """Sets variables of an instantiated fmpy FMU2Slave/FMU2Model by name; enumeration
-    parameters may be given by item name."""
-    for name, value in values.items():
-        v = variables[name]
-        if name in ENUMERATIONS and isinstance(value, str):
-            value = ENUMERATIONS[name][value]
-        if v.type == "Real":
-            fmu.setReal([v.valueReference], [float(value)])
-        elif v.type == "Boolean":
-            fmu.setBoolean([v.valueReference], [bool(value)])
-        else:
-            fmu.setInteger([v.valueReference], [int(value)])
+#: The column beside comfortLevel that names its band.
+COMFORT_NAME = "comfortLevelName"
 
 
 def default_fmu_path() -> Path:
-    """The FMU the build writes, or $QCAR_FMU."""
-    return Path(os.environ.get("QCAR_FMU", ROOT / "target" / "fmu" / "QuarterCarAirSuspension.fmu"))
+    """The FMU the build writes (target/fmu/ of the checkout), or $QCAR_FMU."""
+    if os.environ.get("QCAR_FMU"):
+        return Path(os.environ["QCAR_FMU"])
+    here = Path(__file__).resolve()
+    for root in here.parents:
+        candidate = root / "target" / "fmu" / "QuarterCarAirSuspension.fmu"
+        if candidate.exists() or (root / "Cargo.toml").exists():
+            return candidate
+    return Path("target/fmu/QuarterCarAirSuspension.fmu")
 
 
 class QuarterCar:
@@ -56,14 +51,12 @@ class QuarterCar:
 
     def __init__(self, fmu: str | os.PathLike | None = None):
         self.fmu = Path(fmu) if fmu is not None else default_fmu_path()
-        if not self.fmu.exists():
-            raise FileNotFoundError(f"{self.fmu} not found: build it with scripts/build_fmu.sh")
-        self.model_description = read_model_description(str(self.fmu))
+        self.info = ModelInfo(self.fmu)
+        self.model_description = self.info.model_description
         self._tmp = tempfile.mkdtemp(prefix="qcar_")
         self.unzipdir = extract(str(self.fmu), unzipdir=self._tmp)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        experiment = self.model_description.defaultExperiment
-        self.default_stop_time = float(experiment.stopTime)
+        self.default_stop_time = self.info.default_stop_time
 
     def close(self):
         shutil.rmtree(self._tmp, ignore_errors=True)
@@ -75,31 +68,52 @@ class QuarterCar:
         self.close()
 
     def start_values(self, **parameters) -> dict:
-        """Checks names against the model description and maps enumeration item names."""
-        values = {}
-        for name, value in parameters.items():
-            if name not in self.variables:
-                raise KeyError(f"{name} is not a variable of the FMU")
-            if name in ENUMERATIONS and isinstance(value, str):
-                value = ENUMERATIONS[name][value]
-            values[name] = value
-        return values
+        """Checks names, types and ranges against the model description (ParameterError says
+        what is allowed) and maps switch item names to their integers."""
+        return self.info.coerce_all(parameters)
 
-    def run(self, stop_time: float | None = None, output_interval: float = 0.01,
-            outputs: list[str] | None = None, **parameters) -> np.ndarray:
-        """Simulates one case; returns fmpy's structured array (column `time` and the outputs)."""
-        return simulate_fmu(
-            self.unzipdir,
-            model_description=self.model_description,
-            fmi_type="CoSimulation",
-            stop_time=self.default_stop_time if stop_time is None else stop_time,
-            output_interval=output_interval,
-            start_values=self.start_values(**parameters),
-            output=outputs,
+    def instance(self, name="qcar", kind="cs", logging_on=False) -> Instance:
+        """An instantiated (not yet initialized) instance of this FMU."""
+        return Instance(
+            self.model_description, self.unzipdir, name=name, kind=kind, logging_on=logging_on, info=self.info
         )
 
+    def run(
+        self,
+        stop_time: float | None = None,
+        output_interval: float = 0.01,
+        outputs: list[str] | None = None,
+        **parameters,
+    ) -> np.ndarray:
+        """Simulates one case; returns fmpy's structured array (column `time` and the outputs).
+        A failed FMI call raises FMUError with the FMU's log lines of that call."""
+        start_values = self.start_values(**parameters)
+        stop = self.default_stop_time if stop_time is None else float(stop_time)
+        for name in outputs or []:
+            self.info.variable(name, "variable")
+        log = Logger()
+        try:
+            return simulate_fmu(
+                self.unzipdir,
+                model_description=self.model_description,
+                fmi_type="CoSimulation",
+                stop_time=stop,
+                output_interval=output_interval,
+                start_values=start_values,
+                output=outputs,
+                logger=log,
+            )
+        except FMICallException as e:
+            raise FMUError(e, log.problems()) from None
+
     def summary(self, stop_time: float | None = None, **parameters) -> dict:
-        """The evaluation results of one case (last values of the summary outputs)."""
+        """The evaluation results of one case (last values of the summary outputs), with
+        comfortLevel as an integer and its band name beside it."""
         stop = self.default_stop_time if stop_time is None else stop_time
         result = self.run(stop_time=stop, output_interval=stop, outputs=SUMMARY_OUTPUTS, **parameters)
-        return {name: float(result[name][-1]) for name in SUMMARY_OUTPUTS}
+        values = {}
+        for name in SUMMARY_OUTPUTS:
+            value = result[name][-1]
+            values[name] = int(value) if self.info[name].type in ("Integer", "Enumeration") else float(value)
+        values[COMFORT_NAME] = self.info["comfortLevel"].item_name(values["comfortLevel"])
+        return values

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 N0 = 0.1
-GD_N0 = {c: 16e-6 * 4 ** i for i, c in enumerate("ABCDEFGH")}
+GD_N0 = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
 
 
 class Road:
@@ -26,7 +26,7 @@ class Road:
         n = j / self.length
         lo = np.clip((j - 0.5) / self.length, n_min, n_max)
         hi = np.clip((j + 0.5) / self.length, n_min, n_max)
-        variance = np.where(hi > lo, gd0 * N0 ** 2 * (1 / np.maximum(lo, 1e-300) - 1 / np.maximum(hi, 1e-300)), 0.0)
+        variance = np.where(hi > lo, gd0 * N0**2 * (1 / np.maximum(lo, 1e-300) - 1 / np.maximum(hi, 1e-300)), 0.0)
         amplitude = np.sqrt(2 * variance)
         phase = np.random.default_rng(seed).uniform(0, 2 * np.pi, len(j))
         spectrum = amplitude * np.exp(1j * phase)
@@ -47,8 +47,12 @@ class Road:
         i, j, t = self._cell(x)
         h = self.dx
         t2, t3 = t * t, t * t * t
-        return ((2 * t3 - 3 * t2 + 1) * f[i] + (t3 - 2 * t2 + t) * h * df[i]
-                + (-2 * t3 + 3 * t2) * f[j] + (t3 - t2) * h * df[j])
+        return (
+            (2 * t3 - 3 * t2 + 1) * f[i]
+            + (t3 - 2 * t2 + t) * h * df[i]
+            + (-2 * t3 + 3 * t2) * f[j]
+            + (t3 - t2) * h * df[j]
+        )
 
     def at(self, x, v):
         """Elevation, its time rate and its second time rate under a wheel at distance x, speed v."""

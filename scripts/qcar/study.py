@@ -3,16 +3,16 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .fmu import COMFORT_LEVELS, QuarterCar  # noqa: E402
+from .fmu import COMFORT_NAME, QuarterCar  # noqa: E402
 
 #: What the paper reports (class B, 20 m/s, fully loaded; Sect. 4).
 PAPER = {
@@ -25,23 +25,62 @@ CLASSES = "ABCDE"
 SPEEDS = (5.0, 10.0, 15.0, 20.0, 25.0, 30.0)
 
 
+def band_label(item: str) -> str:
+    """A comfort band's item name as a sentence: ALittleUncomfortable -> A little uncomfortable."""
+    words = re.findall(r"[A-Z][a-z]*", item) or [item]
+    return " ".join([words[0]] + [w.lower() for w in words[1:]])
+
+
+def time_series_table(car: QuarterCar, result) -> pd.DataFrame:
+    """fmpy's result as a DataFrame; switch outputs (comfortLevel) as integers with their item
+    name in the column beside."""
+    columns = {}
+    for name in result.dtype.names:
+        var = car.info.variables.get(name)
+        if var is not None and var.items:
+            values = result[name].astype(int)
+            columns[name] = values
+            columns[COMFORT_NAME if name == "comfortLevel" else f"{name}Name"] = [var.item_name(x) for x in values]
+        else:
+            columns[name] = result[name]
+    return pd.DataFrame(columns)
+
+
 def fig3(car: QuarterCar, out: Path, stop_time: float | None = None, **parameters) -> dict:
     """Time histories of body acceleration (raw and Wk-weighted) and dynamic tyre force,
     class B at 20 m/s (the embedded defaults); CSV, PNG and the printed evaluation."""
     out.mkdir(parents=True, exist_ok=True)
-    names = ["q", "a_s", "a_w", "F_t", "z_susp", "a_wb", "DLC", "comfortLevel", "VDV", "MTVV",
-             "crestFactor", "z_susp_rms", "liftOffFraction", "F_t_rms", "evaluationTime"]
+    names = [
+        "q",
+        "a_s",
+        "a_w",
+        "F_t",
+        "z_susp",
+        "a_wb",
+        "DLC",
+        "comfortLevel",
+        "VDV",
+        "MTVV",
+        "crestFactor",
+        "z_susp_rms",
+        "liftOffFraction",
+        "F_t_rms",
+        "evaluationTime",
+    ]
     r = car.run(stop_time=stop_time, output_interval=0.005, outputs=names, **parameters)
-    pd.DataFrame({n: r[n] for n in r.dtype.names}).to_csv(out / "fig3_time_history.csv", index=False)
+    table = time_series_table(car, r)
+    table.to_csv(out / "fig3_time_history.csv", index=False)
     last = {n: float(r[n][-1]) for n in r.dtype.names}
-    level = COMFORT_LEVELS[int(last["comfortLevel"])]
+    level = band_label(table[COMFORT_NAME].iloc[-1])
     print(f"Fig. 3 case: {r['time'][-1]:.0f} s simulated, {last['evaluationTime']:.0f} s evaluated")
     print(f"  a_wb            = {last['a_wb']:.4f} m/s2   (paper: {PAPER['a_wb']})")
     print(f"  DLC             = {last['DLC']:.4f}          (paper: {PAPER['DLC']})")
     print(f"  comfort level   = {level} (ISO 2631-1 Annex C)")
     print(f"  F_t_rms         = {last['F_t_rms']:.0f} N")
-    print(f"  VDV             = {last['VDV']:.3f} m/s1.75, MTVV = {last['MTVV']:.3f} m/s2, "
-          f"crest factor = {last['crestFactor']:.2f}")
+    print(
+        f"  VDV             = {last['VDV']:.3f} m/s1.75, MTVV = {last['MTVV']:.3f} m/s2, "
+        f"crest factor = {last['crestFactor']:.2f}"
+    )
     print(f"  z_susp_rms      = {last['z_susp_rms'] * 1000:.2f} mm, lift-off fraction = {last['liftOffFraction']:.4f}")
 
     t = r["time"]
@@ -78,17 +117,23 @@ def cases(car: QuarterCar, grid: list[dict], seeds, stop_time=None) -> pd.DataFr
 
 def spread(df: pd.DataFrame, by: str) -> pd.DataFrame:
     g = df.groupby(by, sort=False)
-    return pd.DataFrame({
-        "a_wb_mean": g["a_wb"].mean(), "a_wb_std": g["a_wb"].std(ddof=1) if g.size().min() > 1 else 0.0,
-        "DLC_mean": g["DLC"].mean(), "DLC_std": g["DLC"].std(ddof=1) if g.size().min() > 1 else 0.0,
-        "seeds": g.size(),
-    })
+    return pd.DataFrame(
+        {
+            "a_wb_mean": g["a_wb"].mean(),
+            "a_wb_std": g["a_wb"].std(ddof=1) if g.size().min() > 1 else 0.0,
+            "DLC_mean": g["DLC"].mean(),
+            "DLC_std": g["DLC"].std(ddof=1) if g.size().min() > 1 else 0.0,
+            "seeds": g.size(),
+        }
+    )
 
 
 def bars(table: pd.DataFrame, labels, xlabel: str, title: str, path: Path):
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for a, name, unit in ((ax[0], "a_wb", " [m/s²]"), (ax[1], "DLC", "")):
-        a.bar(labels, table[f"{name}_mean"], yerr=table[f"{name}_std"], capsize=4, color="C0" if name == "a_wb" else "C3")
+        a.bar(
+            labels, table[f"{name}_mean"], yerr=table[f"{name}_std"], capsize=4, color="C0" if name == "a_wb" else "C3"
+        )
         a.set_xlabel(xlabel)
         a.set_ylabel(name + unit)
         a.grid(alpha=0.3, axis="y")
@@ -120,6 +165,7 @@ def fig5(car: QuarterCar, out: Path, seeds=(1, 2, 3), stop_time=None) -> pd.Data
 
 def increases(classes: pd.DataFrame, speeds: pd.DataFrame) -> pd.DataFrame:
     """The percentage increases the paper quotes, from our means, beside the paper's."""
+
     def pct(a, b):
         return 100.0 * (b / a - 1.0)
 
@@ -127,14 +173,38 @@ def increases(classes: pd.DataFrame, speeds: pd.DataFrame) -> pd.DataFrame:
     for name in ("a_wb", "DLC"):
         m = classes[f"{name}_mean"]
         s = speeds[f"{name}_mean"]
-        rows.append({"quantity": name, "step": "class A -> B", "ours_%": pct(m["A"], m["B"]),
-                     "paper_%": PAPER["class_increase"][name][0]})
-        rows.append({"quantity": name, "step": "class B -> C", "ours_%": pct(m["B"], m["C"]),
-                     "paper_%": PAPER["class_increase"][name][1]})
-        rows.append({"quantity": name, "step": "15 -> 20 m/s", "ours_%": pct(s[15.0], s[20.0]),
-                     "paper_%": PAPER["speed_increase"][name][0]})
-        rows.append({"quantity": name, "step": "20 -> 25 m/s", "ours_%": pct(s[20.0], s[25.0]),
-                     "paper_%": PAPER["speed_increase"][name][1]})
+        rows.append(
+            {
+                "quantity": name,
+                "step": "class A -> B",
+                "ours_%": pct(m["A"], m["B"]),
+                "paper_%": PAPER["class_increase"][name][0],
+            }
+        )
+        rows.append(
+            {
+                "quantity": name,
+                "step": "class B -> C",
+                "ours_%": pct(m["B"], m["C"]),
+                "paper_%": PAPER["class_increase"][name][1],
+            }
+        )
+        rows.append(
+            {
+                "quantity": name,
+                "step": "15 -> 20 m/s",
+                "ours_%": pct(s[15.0], s[20.0]),
+                "paper_%": PAPER["speed_increase"][name][0],
+            }
+        )
+        rows.append(
+            {
+                "quantity": name,
+                "step": "20 -> 25 m/s",
+                "ours_%": pct(s[20.0], s[25.0]),
+                "paper_%": PAPER["speed_increase"][name][1],
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -153,8 +223,9 @@ def operating_conditions(car: QuarterCar, out: Path, seeds=(1, 2, 3), stop_time=
     rows = []
     for label, params in variants.items():
         for seed in seeds:
-            rows.append({"variant": label, "roadSeed": seed,
-                         **car.summary(stop_time=stop_time, roadSeed=seed, **params)})
+            rows.append(
+                {"variant": label, "roadSeed": seed, **car.summary(stop_time=stop_time, roadSeed=seed, **params)}
+            )
     df = pd.DataFrame(rows)
     df.to_csv(out / "operating_conditions.csv", index=False)
     g = df.groupby("variant", sort=False)[["a_wb", "DLC", "z_susp_rms", "liftOffFraction"]].mean()

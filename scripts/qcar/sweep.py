@@ -1,25 +1,31 @@
 """Parameter sweeps on Dask: any grid of FMU parameters (speed x class x load x seed x
-suspension ...), run on a LocalCluster or an existing scheduler, streamed into one CSV table.
+suspension ...), run on a LocalCluster or on an existing scheduler, streamed into one CSV table.
 
-Each task gets the FMU as bytes (scattered once to every worker) and caches it, extracted,
-per worker process. A failing case becomes a row with status "failed" and the error; the other
-cases go on. Rerunning with the same table skips every case already there with status "ok"
-(failed ones are tried again)."""
+Workers need fmpy, numpy and distributed, not this package: the task code is pickled by value
+(cloudpickle) and the FMU travels as bytes, scattered once to every worker and extracted once
+per worker process. Before any case runs, the grid is checked against the model description and
+every worker is asked whether it can run the cases. A failing case becomes a row with status
+"failed" and the FMU's reason; the other cases go on. Rows are written as cases finish (header
+first, whole rows, flushed). Rerunning with the same table runs exactly the cases not yet "ok"."""
 
 from __future__ import annotations
 
 import hashlib
 import itertools
-import json
 import os
+import sys
 import tempfile
+import types
 from pathlib import Path
 
-import pandas as pd
+from .errors import QcarError, WorkerError
+from .fmu import COMFORT_NAME, SUMMARY_OUTPUTS, QuarterCar
+from .model import ModelInfo
+from .table import Table, case_key, load_table  # noqa: F401 (load_table is public here)
 
-from .fmu import SUMMARY_OUTPUTS
-
-_WORKER_CACHE: dict[str, object] = {}
+#: What a worker host needs (beyond Python of the client's minor version).
+WORKER_NEEDS = ("fmpy", "numpy", "distributed")
+README_HINT = "see the README, 'Sweeps on a Dask cluster'"
 
 
 def grid_cases(grid: dict[str, list]) -> list[dict]:
@@ -27,93 +33,208 @@ def grid_cases(grid: dict[str, list]) -> list[dict]:
     return [dict(zip(names, values)) for values in itertools.product(*(grid[n] for n in names))]
 
 
-def case_key(case: dict) -> str:
-    return json.dumps(case, sort_keys=True, default=str)
+def check_grid(info: ModelInfo, grid: dict[str, list]) -> dict[str, list]:
+    """The grid with every value in its variable's type (switches as integers), or
+    ParameterError for the first name or value the model description does not allow."""
+    if not grid:
+        raise QcarError("the grid is empty; give name=v1,v2,... e.g. v=10,20,30 roadClass=A,B")
+    checked = {}
+    for name, values in grid.items():
+        if not values:
+            raise QcarError(f"{name}= has no values; give {name}=v1,v2,...")
+        checked[name] = [info.coerce(name, v) for v in values]
+    return checked
 
 
-def _car(fmu_bytes: bytes):
+def _worker_cache() -> dict:
+    """A per-process cache that outlives the task functions pickled by value (their globals
+    are rebuilt per task): kept in a module of its own in sys.modules."""
+    module = sys.modules.get("_qcar_worker_cache")
+    if module is None:
+        module = types.ModuleType("_qcar_worker_cache")
+        module.cars = {}
+        sys.modules["_qcar_worker_cache"] = module
+    return module.cars
+
+
+def _car(fmu_bytes: bytes) -> QuarterCar:
     """The FMU on this worker, extracted once per process and content."""
-    from .fmu import QuarterCar
-
+    cars = _worker_cache()
     digest = hashlib.sha256(fmu_bytes).hexdigest()[:16]
-    car = _WORKER_CACHE.get(digest)
+    car = cars.get(digest)
     if car is None:
         path = Path(tempfile.gettempdir()) / f"qcar_{digest}_{os.getpid()}.fmu"
         path.write_bytes(fmu_bytes)
         car = QuarterCar(path)
-        _WORKER_CACHE[digest] = car
+        cars[digest] = car
     return car
 
 
 def run_case(fmu_bytes: bytes, case: dict, stop_time: float | None) -> dict:
     """One case on a worker: the summary outputs, or the error, never an exception."""
-    row = {"case": case_key(case), **case}
     try:
-        row.update(_car(fmu_bytes).summary(stop_time=stop_time, **case))
+        row = _car(fmu_bytes).summary(stop_time=stop_time, **case)
         row["status"], row["error"] = "ok", ""
-    except Exception as e:  # the case failed; the sweep goes on
-        row["status"], row["error"] = "failed", f"{type(e).__name__}: {e}"
+    except QcarError as e:  # the FMU refused the case and said why; the sweep goes on
+        row = {"status": "failed", "error": str(e)}
+    except Exception as e:  # a bug or the machine; recorded, the sweep goes on
+        row = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
     return row
 
 
-def load_table(path: Path) -> pd.DataFrame:
-    if not path.exists():
-        return pd.DataFrame()
-    table = pd.read_csv(path)
-    return table.drop_duplicates("case", keep="last") if "case" in table else table
+def worker_probe() -> dict:
+    """Runs on every worker before the cases: which of the needed packages it lacks. Uses the
+    standard library only, so that it runs on any worker."""
+    import importlib
+    import sys as _sys
+
+    missing, versions = {}, {}
+    for name in ("fmpy", "numpy", "distributed"):
+        try:
+            module = importlib.import_module(name)
+            versions[name] = getattr(module, "__version__", "?")
+        except Exception as e:  # ImportError, or a package broken on that host
+            missing[name] = f"{type(e).__name__}: {e}"
+    return {"python": list(_sys.version_info[:2]), "missing": missing, "versions": versions}
 
 
-def sweep(fmu: Path, grid: dict[str, list], table: Path, scheduler: str | None = None, workers: int = 2,
-          stop_time: float | None = None, progress: bool = True) -> dict:
-    """Runs the cases of `grid` not yet in `table`; returns counts and the failures."""
-    from dask.distributed import Client, LocalCluster, as_completed
+def check_workers(client) -> dict:
+    """Asks every worker what it lacks; WorkerError (one line) for the first that cannot run."""
+    try:
+        answers = client.run(worker_probe)
+    except Exception as e:
+        raise WorkerError(f"a worker could not run qcar's check: {type(e).__name__}: {e} ({README_HINT})") from None
+    here = list(sys.version_info[:2])
+    for address, answer in sorted(answers.items()):
+        if answer["missing"]:
+            name, reason = next(iter(answer["missing"].items()))
+            raise WorkerError(
+                f"worker {address} lacks {name} ({reason}); every worker host needs "
+                f"{', '.join(WORKER_NEEDS)} ({README_HINT})"
+            )
+        if answer["python"] != here:
+            raise WorkerError(
+                f"worker {address} runs Python {'.'.join(map(str, answer['python']))}, the client "
+                f"{'.'.join(map(str, here))}: the task code is sent by value and needs the same "
+                f"Python minor version ({README_HINT})"
+            )
+    return answers
+
+
+def _register_by_value():
+    """Task code travels by value, so that workers need not have this package."""
+    import cloudpickle
+
+    package = sys.modules[__name__.rpartition(".")[0]]
+    for module in (package, sys.modules[__name__]):
+        if module.__name__ not in cloudpickle.list_registry_pickle_by_value():
+            cloudpickle.register_pickle_by_value(module)
+
+
+def _connect(scheduler: str | None, workers: int, timeout: float):
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=timeout)
+        except (OSError, TimeoutError) as e:
+            raise WorkerError(f"cannot reach the Dask scheduler {scheduler}: {e}") from None
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except TimeoutError:
+            client.close()
+            raise WorkerError(f"no worker joined the scheduler {scheduler} within {timeout:g} s") from None
+        return client, None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster), cluster
+
+
+def sweep(
+    fmu: Path,
+    grid: dict[str, list],
+    table: Path,
+    scheduler: str | None = None,
+    workers: int = 2,
+    stop_time: float | None = None,
+    progress: bool = True,
+    timeout: float = 30.0,
+    on_note=None,
+) -> dict:
+    """Runs the cases of `grid` not yet "ok" in `table`; returns counts, the failures and the
+    notes about the table (repaired, started anew). Bad names or values in the grid raise
+    ParameterError before any cluster starts."""
+    info = ModelInfo(fmu)
+    checked = check_grid(info, grid)
+    if stop_time is not None and not stop_time > 0:
+        raise QcarError(f"the stop time must be > 0 s, got {stop_time:g}")
+    columns = ["case", *checked, *SUMMARY_OUTPUTS, COMFORT_NAME, "status", "error"]
+    cases = grid_cases(checked)
+    out = Table(table, columns)
+    for note in out.notes:
+        (on_note or print)(note)
+    ok = out.done()
+    keyed = [(case_key({n: info.display(n, v) for n, v in c.items()}), c) for c in cases]
+    todo = [(k, c) for k, c in keyed if k not in ok]
+    summary = {"total": len(cases), "skipped": len(cases) - len(todo), "ran": 0, "failed": [], "notes": out.notes}
+    summary["table"] = out.path
+    if not todo:
+        out.close()
+        return summary
+    from dask.distributed import as_completed
     from tqdm import tqdm
 
-    table = Path(table)
-    table.parent.mkdir(parents=True, exist_ok=True)
-    done = load_table(table)
-    ok = set(done.loc[done["status"] == "ok", "case"]) if len(done) else set()
-    todo = [c for c in grid_cases(grid) if case_key(c) not in ok]
-    summary = {"total": len(grid_cases(grid)), "skipped": len(grid_cases(grid)) - len(todo), "ran": 0, "failed": []}
-    if not todo:
-        return summary
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
+    _register_by_value()
+    client, cluster = _connect(scheduler, workers, timeout)
+    futures = []
     try:
+        check_workers(client)
         fmu_data = client.scatter(Path(fmu).read_bytes(), broadcast=True)
-        futures = [client.submit(run_case, fmu_data, case, stop_time, pure=False) for case in todo]
-        columns = ["case", *grid, *SUMMARY_OUTPUTS, "status", "error"]
-        header = not table.exists() or table.stat().st_size == 0
-        with open(table, "a", newline="") as f:
-            for future in tqdm(as_completed(futures), total=len(futures), disable=not progress, desc="cases"):
-                row = future.result()
-                pd.DataFrame([row]).reindex(columns=columns).to_csv(f, header=header, index=False)
-                f.flush()  # results stream into the table as they arrive
-                header = False
-                summary["ran"] += 1
-                if row["status"] != "ok":
-                    summary["failed"].append(row)
+        meta = {}
+        for key, case in todo:
+            future = client.submit(run_case, fmu_data, case, stop_time, pure=False)
+            futures.append(future)
+            meta[future.key] = (key, case)
+        for future in tqdm(as_completed(futures), total=len(futures), disable=not progress, desc="cases"):
+            key, case = meta[future.key]
+            try:
+                result = future.result()
+            except Exception as e:  # the worker died too often (KilledWorker) or the task was lost
+                result = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
+            row = {"case": key, **{n: info.display(n, v) for n, v in case.items()}, **result}
+            out.append(row)
+            summary["ran"] += 1
+            if row["status"] != "ok":
+                summary["failed"].append(row)
     finally:
+        out.close()
+        if futures:
+            client.cancel(futures)
         client.close()
         if cluster is not None:
             cluster.close()
     return summary
 
 
-def parse_grid(items: list[str]) -> dict[str, list]:
-    """name=v1,v2,... ; numbers become floats (integers for integer-looking Integer parameters)."""
+def parse_grid(items: list[str], info: ModelInfo | None = None) -> dict[str, list]:
+    """name=v1,v2,... from the command line. With `info`, each value is checked and converted to
+    its variable's type (ParameterError with what is allowed); without, numbers become floats."""
     grid = {}
     for item in items:
-        name, _, values = item.partition("=")
+        name, sep, values = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise QcarError(f"'{item}' is not name=v1,v2,...; e.g. v=10,20,30 roadClass=A,B")
+        texts = [v.strip() for v in values.split(",")]
+        if any(t == "" for t in texts):
+            raise QcarError(f"'{item}' has an empty value; give {name}=v1,v2,...")
+        if info is not None:
+            grid[name] = [info.coerce(name, t) for t in texts]
+            continue
         parsed = []
-        for v in values.split(","):
+        for t in texts:
             try:
-                parsed.append(int(v) if v.lstrip("-").isdigit() and name in ("roadSeed", "roadHarmonics") else float(v))
+                parsed.append(float(t))
             except ValueError:
-                parsed.append({"true": True, "false": False}.get(v.lower(), v))
+                parsed.append(t)
         grid[name] = parsed
     return grid

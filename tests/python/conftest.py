@@ -1,30 +1,22 @@
-"""Shared fixtures: the packaged FMU (built by scripts/build_fmu.sh), extracted once, and
-helpers that drive it through fmpy's low-level FMU2Slave and its simulate_fmu master."""
+"""Shared fixtures: the packaged FMU (built by scripts/build_fmu.sh), extracted once, its model
+description (the source of the constants the tests compare with), and instances through the
+qcar package's one Instance helper (fmpy's FMU2Slave/FMU2Model with variables by name and the
+FMU's log collected)."""
 
 from __future__ import annotations
 
 import os
 import shutil
-import sys
 import tempfile
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
-from fmpy.logging import addLoggerProxy
+from fmpy import extract, simulate_fmu
+
+from qcar import Instance, Logger, ModelInfo
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts"))
-
 FMU_PATH = Path(os.environ.get("QCAR_FMU", ROOT / "target" / "fmu" / "QuarterCarAirSuspension.fmu"))
 REFERENCE = Path(__file__).resolve().parent / "reference"
 
@@ -37,8 +29,20 @@ def fmu_path() -> Path:
 
 
 @pytest.fixture(scope="session")
-def md(fmu_path):
-    return read_model_description(str(fmu_path))
+def info(fmu_path) -> ModelInfo:
+    """The model description as the qcar package reads it (types, ranges, switch items)."""
+    return ModelInfo(fmu_path)
+
+
+@pytest.fixture(scope="session")
+def md(info):
+    return info.model_description
+
+
+@pytest.fixture(scope="session")
+def start(info) -> dict:
+    """Start values of the model description by name: the paper's constants (Table 2) live there."""
+    return {name: v.start for name, v in info.variables.items() if v.start is not None}
 
 
 @pytest.fixture(scope="session")
@@ -54,87 +58,48 @@ def vrs(md):
     return {v.name: v.valueReference for v in md.modelVariables}
 
 
-class Logger:
-    """Collects (status, category, message) of the FMU's log calls."""
+class Slave(Instance):
+    """A Co-Simulation instance (the shared helper) for the given model description."""
 
-    def __init__(self):
-        self.messages: list[tuple[int, str, str]] = []
-        self._c = fmi2CallbackLoggerTYPE(self._log)
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._c
-        from fmpy import calloc, free
-
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self.callbacks))  # formats the variadic "%s" message
-
-    def _log(self, env, name, status, category, message):
-        self.messages.append((status, category.decode(), message.decode()))
-
-    def text(self) -> str:
-        return "\n".join(m for _, _, m in self.messages)
-
-    def clear(self):
-        self.messages.clear()
+    def __init__(self, md, unzipdir, name="qcar", logging_on=False, info=None):
+        super().__init__(md, unzipdir, name=name, kind="cs", logging_on=logging_on, info=info)
 
 
-class Slave:
-    """An FMU2Slave with name-based access and a log collector."""
+class Model(Instance):
+    """A Model Exchange instance at the start of continuous-time mode, with its states."""
 
-    def __init__(self, md, unzipdir, name="qcar", logging_on=False):
-        self.md = md
-        self.vars = {v.name: v for v in md.modelVariables}
-        self.log = Logger()
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(callbacks=self.log.callbacks, loggingOn=logging_on)
-        self.time = 0.0
+    def __init__(self, md, unzipdir, name="me", info=None, **params):
+        super().__init__(md, unzipdir, name=name, kind="me", info=info)
+        self.start(stop_time=10.0, **params)
+        self.n = len(md.derivatives)
+        self.states = [md.modelVariables.index(d.variable.derivative) for d in md.derivatives]
+        self.state_vrs = [d.variable.derivative.valueReference for d in md.derivatives]
+        self.derivative_vrs = [d.variable.valueReference for d in md.derivatives]
 
-    def set(self, **values):
-        from qcar.fmu import set_values
+    def derivatives(self, x):
+        from ctypes import c_double
 
-        set_values(self.fmu, self.vars, **values)
-
-    def get(self, name):
-        v = self.vars[name]
-        if v.type == "Real":
-            return self.fmu.getReal([v.valueReference])[0]
-        if v.type == "Boolean":
-            return self.fmu.getBoolean([v.valueReference])[0]
-        return self.fmu.getInteger([v.valueReference])[0]
-
-    def start(self, start_time=0.0, stop_time=None, **params):
-        self.set(**params)
-        self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        self.time = start_time
-        return self
-
-    def step(self, h):
-        self.fmu.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
-        self.time += h
-
-    def run(self, duration, h):
-        n = int(round(duration / h))
-        for _ in range(n):
-            self.step(h)
-
-    def free(self):
-        self.fmu.terminate()
-        self.fmu.freeInstance()
+        self.fmu.setContinuousStates((c_double * self.n)(*x), self.n)
+        out = (c_double * self.n)()
+        self.fmu.getDerivatives(out, self.n)
+        return np.array(out)
 
 
-@pytest.fixture
-def slave(md, unzipdir):
-    """Factory of instantiated slaves, freed after the test."""
+def _factory(make_one):
     made = []
 
     def make(**kw):
-        s = Slave(md, unzipdir, **kw)
+        s = make_one(**kw)
         made.append(s)
         return s
 
+    return made, make
+
+
+@pytest.fixture
+def slave(md, unzipdir, info):
+    """Factory of instantiated Co-Simulation instances, freed after the test."""
+    made, make = _factory(lambda **kw: Slave(md, unzipdir, info=info, **kw))
     yield make
     for s in made:
         try:
@@ -143,17 +108,33 @@ def slave(md, unzipdir):
             pass
 
 
-ENUMS = {"Linear": 2, "Nonlinear": 1, "Internal": 1, "External": 2}
+@pytest.fixture
+def model(md, unzipdir, info):
+    """Factory of Model Exchange instances in continuous-time mode, freed after the test."""
+    made, make = _factory(lambda **kw: Model(md, unzipdir, info=info, **kw))
+    yield make
+    for m in made:
+        try:
+            m.fmu.freeInstance()
+        except Exception:
+            pass
 
 
 @pytest.fixture(scope="session")
-def simulate(md, unzipdir):
-    """simulate_fmu on the extracted FMU with named start values; returns the structured array."""
+def simulate(md, unzipdir, info):
+    """simulate_fmu on the extracted FMU with named start values (switches by name or value);
+    returns the structured array."""
 
     def run(stop_time=None, output_interval=None, outputs=None, **start_values):
-        return simulate_fmu(unzipdir, model_description=md, fmi_type="CoSimulation",
-                            stop_time=stop_time, output_interval=output_interval,
-                            start_values=start_values, output=outputs)
+        return simulate_fmu(
+            unzipdir,
+            model_description=md,
+            fmi_type="CoSimulation",
+            stop_time=stop_time,
+            output_interval=output_interval,
+            start_values=info.coerce_all(start_values),
+            output=outputs,
+        )
 
     return run
 
@@ -166,4 +147,4 @@ def rel(a, b):
     return abs(a / b - 1.0)
 
 
-__all__ = ["Slave", "last", "rel", "np", "REFERENCE"]
+__all__ = ["Logger", "Model", "Slave", "last", "rel", "np", "REFERENCE"]

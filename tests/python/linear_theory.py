@@ -13,7 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 N0 = 0.1
-GD_N0 = {c: 16e-6 * 4 ** i for i, c in enumerate("ABCDEFGH")}
+#: ISO 8608 Table 1: Gd(n0) of classes A-H (each class 4 x the one before), the standard's own
+#: numbers, kept here so that the theory does not read them from the FMU it checks.
+GD_N0 = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
 
 
 def wk(f):
@@ -29,25 +31,29 @@ def wk(f):
     return high * low * transition * step
 
 
-def k_air0(p_0=2.865e6, p_a=1e5, V_0=0.0333, A_0=0.0906, n=1.4):
-    """Paper eq. 8 at design height (alpha = A_0, beta = 0)."""
-    return n * (p_0 + p_a) * A_0 ** 2 / V_0
+def k_air0(p: dict) -> float:
+    """Paper eq. 8 at design height (alpha = A_0, beta = 0) for parameters `p` by name."""
+    return p["n"] * (p["p_0"] + p["p_a"]) * p["A_0"] ** 2 / p["V_0"]
 
 
-def responses(v=20.0, road_class="B", n_min=0.011, n_max=2.83, m_s=4871.0, m_u=1554.0,
-              c=25539.0, k_t=1.7933e6, c_t=2414.0, k=None, g=9.81, points=400001):
-    """r.m.s. of Wk-weighted body acceleration, DLC and suspension stroke."""
-    k = k_air0() if k is None else k
-    f = np.geomspace(v * n_min, v * n_max, points)
+def responses(p: dict, v=None, road_class=None, k=None, points=400001):
+    """r.m.s. of Wk-weighted body acceleration, DLC and suspension stroke for the parameters `p`
+    by name (the model description's start values: the conftest fixture `start`); v, the road
+    class (a letter) and the spring rate k may be given instead of p's."""
+    v = p["v"] if v is None else v
+    road_class = "ABCDEFGH"[p["roadClass"] - 1] if road_class is None else road_class
+    k = k_air0(p) if k is None else k
+    m_s, m_u, c, k_t, c_t, g = (p[name] for name in ("m_s", "m_u", "c", "k_t", "c_t", "g"))
+    f = np.geomspace(v * p["n_min"], v * p["n_max"], points)
     s = 2j * np.pi * f
     ks, kt = k + c * s, k_t + c_t * s
-    det = (m_s * s ** 2 + ks) * (m_u * s ** 2 + ks + kt) - ks ** 2
+    det = (m_s * s**2 + ks) * (m_u * s**2 + ks + kt) - ks**2
     h_s = ks * kt / det  # Z_s / Q
-    h_u = (m_s * s ** 2 + ks) * kt / det  # Z_u / Q
+    h_u = (m_s * s**2 + ks) * kt / det  # Z_u / Q
     gq = GD_N0[road_class] * (f / v / N0) ** -2 / v
     integral = lambda h: np.sqrt(np.trapezoid(np.abs(h) ** 2 * gq, f))  # noqa: E731
     return {
-        "a_wb": integral(wk(f) * s ** 2 * h_s),
+        "a_wb": integral(wk(f) * s**2 * h_s),
         "DLC": integral(kt * (1 - h_u)) / ((m_s + m_u) * g),
         "z_susp_rms": integral(h_s - h_u),
     }

@@ -14,8 +14,23 @@ from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
 
 from conftest import last, rel
 
-WATCH = ["z_s", "z_u", "vz_s", "a_s", "a_w", "F_t", "q", "a_wb", "DLC", "VDV", "MTVV", "crestFactor",
-         "z_susp_rms", "F_t_rms", "evaluationTime"]
+WATCH = [
+    "z_s",
+    "z_u",
+    "vz_s",
+    "a_s",
+    "a_w",
+    "F_t",
+    "q",
+    "a_wb",
+    "DLC",
+    "VDV",
+    "MTVV",
+    "crestFactor",
+    "z_susp_rms",
+    "F_t_rms",
+    "evaluationTime",
+]
 
 
 def outputs(s):
@@ -59,7 +74,11 @@ def corrupt_variants(blob: bytes):
     yield "garbage", bytes(range(256)) * 4
     # Another model: same layout, another GUID, a valid checksum.
     guid_len = struct.unpack("<I", blob[12:16])[0]
-    other = blob[:16] + b"{11111111-2222-3333-4444-555555555555}"[:guid_len].ljust(guid_len, b"x") + blob[16 + guid_len:-4]
+    other = (
+        blob[:16]
+        + b"{11111111-2222-3333-4444-555555555555}"[:guid_len].ljust(guid_len, b"x")
+        + blob[16 + guid_len : -4]
+    )
     yield "other model", other + struct.pack("<I", zlib.crc32(other))
     newer = bytearray(blob[:-4])
     newer[8:10] = struct.pack("<H", 99)
@@ -70,8 +89,13 @@ def test_bad_serialized_states_are_refused_and_the_instance_goes_on(slave):
     s = slave().start(stop_time=10.0)
     s.run(1.0, 0.01)
     blob = s.fmu.serializeFMUstate(s.fmu.getFMUstate())
-    messages = {"truncated": "checksum", "flipped": "checksum", "garbage": "QCASTATE",
-                "other model": "another model", "newer version": "version 99"}
+    messages = {
+        "truncated": "checksum",
+        "flipped": "checksum",
+        "garbage": "QCASTATE",
+        "other model": "another model",
+        "newer version": "version 99",
+    }
     for label, bad in corrupt_variants(blob):
         s.log.clear()
         with pytest.raises(FMICallException):
@@ -84,8 +108,10 @@ def test_bad_serialized_states_are_refused_and_the_instance_goes_on(slave):
 
 @pytest.fixture(scope="module")
 def by_interval(simulate):
-    return {dt: simulate(stop_time=60.0, output_interval=dt, outputs=["a_wb", "DLC", "z_susp_rms"])
-            for dt in (0.001, 0.01, 0.1)}
+    return {
+        dt: simulate(stop_time=60.0, output_interval=dt, outputs=["a_wb", "DLC", "z_susp_rms"])
+        for dt in (0.001, 0.01, 0.1)
+    }
 
 
 def test_results_do_not_depend_on_the_communication_step(by_interval):
@@ -121,8 +147,9 @@ def sine_road_run(slave, h, derivatives, f=2.0, amplitude=0.01, duration=10.0):
     n = int(round(duration / h))
     for k in range(n):
         t = k * h
-        q, dq, ddq, dddq = amplitude * np.array([np.sin(w * t), w * np.cos(w * t), -w * w * np.sin(w * t),
-                                                 -w ** 3 * np.cos(w * t)])
+        q, dq, ddq, dddq = amplitude * np.array(
+            [np.sin(w * t), w * np.cos(w * t), -w * w * np.sin(w * t), -(w**3) * np.cos(w * t)]
+        )
         s.fmu.setReal([vq, vdq], [q, dq])
         if derivatives:
             s.fmu.setRealInputDerivatives([vq, vq, vdq, vdq], [1, 2, 1, 2], [dq, ddq, ddq, dddq])
@@ -224,7 +251,7 @@ def test_two_axle_composition(fmu_path):
 
     with QuarterCar(fmu_path) as car:
         r = two_axle(car, v=20.0, wheelbase=4.0, stop_time=20.0, step=0.005, evaluationStart=5.0)
-    t, s = r["time"], r["series"]
+    s = r["series"]
     delay_steps = int(round(r["delay"] / 0.005))
     # The rear wheel meets the front's road exactly wheelbase / v later.
     assert np.allclose(s["rear.q"][delay_steps:], s["front.q"][:-delay_steps], rtol=0, atol=1e-12)
@@ -237,7 +264,8 @@ def test_two_axle_composition(fmu_path):
 def test_default_substep_is_converged_against_a_16_times_finer_one(simulate):
     """The convergence study of scripts/convergence.py, shortened: 1 ms against 1/16 ms."""
     default = simulate(stop_time=60.0, output_interval=60.0, outputs=["a_wb", "DLC", "z_susp_rms"])
-    fine = simulate(stop_time=60.0, output_interval=60.0, outputs=["a_wb", "DLC", "z_susp_rms"],
-                    maxSolverStep=1e-3 / 16)
+    fine = simulate(
+        stop_time=60.0, output_interval=60.0, outputs=["a_wb", "DLC", "z_susp_rms"], maxSolverStep=1e-3 / 16
+    )
     for name in ["a_wb", "DLC", "z_susp_rms"]:
         assert rel(last(default, name), last(fine, name)) < 1e-3, name

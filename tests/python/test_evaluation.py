@@ -72,10 +72,30 @@ def test_a_configuration_beyond_the_sample_rate_limit_is_refused(slave):
 @pytest.fixture(scope="module")
 def sampled(simulate):
     """A class C run sampled at every internal step (1 ms), with the FMU's own statistics."""
-    r = simulate(stop_time=40.0, output_interval=1e-3, roadClass=3, v=25.0, evaluationStart=5.0,
-                 outputs=["a_w", "F_t", "z_susp", "contact", "a_wb", "DLC", "F_t_rms", "VDV", "MTVV",
-                          "crestFactor", "z_susp_rms", "liftOffFraction", "comfortLevel", "evaluationTime",
-                          "F_s"])
+    r = simulate(
+        stop_time=40.0,
+        output_interval=1e-3,
+        roadClass=3,
+        v=25.0,
+        evaluationStart=5.0,
+        outputs=[
+            "a_w",
+            "F_t",
+            "z_susp",
+            "contact",
+            "a_wb",
+            "DLC",
+            "F_t_rms",
+            "VDV",
+            "MTVV",
+            "crestFactor",
+            "z_susp_rms",
+            "liftOffFraction",
+            "comfortLevel",
+            "evaluationTime",
+            "F_s",
+        ],
+    )
     return r
 
 
@@ -123,8 +143,14 @@ def test_the_start_does_not_kick(simulate):
 
 
 def test_lift_off_is_counted_and_the_tyre_never_pulls(simulate):
-    r = simulate(stop_time=30.0, output_interval=1e-3, roadClass=5, v=25.0, evaluationStart=2.0,
-                 outputs=["F_t", "contact", "liftOffFraction", "F_s", "time"])
+    r = simulate(
+        stop_time=30.0,
+        output_interval=1e-3,
+        roadClass=5,
+        v=25.0,
+        evaluationStart=2.0,
+        outputs=["F_t", "contact", "liftOffFraction", "F_s", "time"],
+    )
     total = r["F_t"] + last(r, "F_s")
     assert total.min() >= -1e-6
     sel = r["time"] >= 2.0
@@ -141,22 +167,38 @@ CASES = [("A", 20.0), ("B", 20.0), ("C", 20.0)] + [("B", v) for v in (5.0, 10.0,
 
 
 @pytest.mark.parametrize("road_class,v", CASES)
-def test_linear_model_matches_frequency_domain_theory(simulate, road_class, v):
+def test_linear_model_matches_frequency_domain_theory(simulate, start, road_class, v):
     stop = 400.0
     values = {"a_wb": [], "DLC": [], "z_susp_rms": []}
     for seed in (1, 2, 3):
-        r = simulate(stop_time=stop, output_interval=stop, airSpring=2, roadClass="ABCDEFGH".index(road_class) + 1,
-                     v=v, roadSeed=seed, outputs=list(values))
+        r = simulate(
+            stop_time=stop,
+            output_interval=stop,
+            airSpring=2,
+            roadClass="ABCDEFGH".index(road_class) + 1,
+            v=v,
+            roadSeed=seed,
+            outputs=list(values),
+        )
         for name in values:
             values[name].append(last(r, name))
-    expected = theory.responses(v=v, road_class=road_class)
+    expected = theory.responses(start, v=v, road_class=road_class)
     for name, got in values.items():
         assert rel(np.mean(got), expected[name]) < 0.03, (name, np.mean(got), expected[name])
 
 
 def test_linear_model_scales_with_the_square_root_of_gd(simulate):
-    runs = [simulate(stop_time=60.0, output_interval=60.0, airSpring=2, tyreLiftOff=False, roadClass=c,
-                     outputs=["a_wb", "DLC", "z_susp_rms"]) for c in (2, 3, 4)]
+    runs = [
+        simulate(
+            stop_time=60.0,
+            output_interval=60.0,
+            airSpring=2,
+            tyreLiftOff=False,
+            roadClass=c,
+            outputs=["a_wb", "DLC", "z_susp_rms"],
+        )
+        for c in (2, 3, 4)
+    ]
     for name in ["a_wb", "DLC", "z_susp_rms"]:
         assert rel(last(runs[1], name), 2 * last(runs[0], name)) < 1e-9
         assert rel(last(runs[2], name), 2 * last(runs[1], name)) < 1e-9

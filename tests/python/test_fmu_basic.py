@@ -9,9 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy.validation import validate_fmu
 from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
 
+import linear_theory
 from conftest import Slave, last, rel
 
 CS_FUNCTIONS = """fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate
@@ -134,7 +135,7 @@ def test_setting_outputs_and_fixed_parameters_after_init_is_refused(slave):
     s.step(0.01)
 
 
-def test_bad_values_are_refused_with_the_allowed_range(slave):
+def test_bad_values_are_refused_with_the_allowed_range(slave, start):
     s = slave()
     with pytest.raises(FMICallException):
         s.set(n=1.6)
@@ -156,7 +157,7 @@ def test_bad_values_are_refused_with_the_allowed_range(slave):
     with pytest.raises(FMICallException):
         s.fmu.exitInitializationMode()
     assert "m_s = 0 kg is invalid: it must be finite and > 0" in s.log.text()
-    s.set(m_s=4871.0)  # corrected, initialization succeeds
+    s.set(m_s=start["m_s"])  # corrected, initialization succeeds
     s.fmu.exitInitializationMode()
     s.step(0.01)
 
@@ -214,41 +215,41 @@ def test_reset_restores_start_values(slave):
         assert s.get(name) == fresh.get(name)
 
 
-def test_calculated_parameters(slave):
+def test_calculated_parameters(slave, start):
     s = slave()
     s.fmu.setupExperiment(startTime=0.0, stopTime=10.0)
     s.fmu.enterInitializationMode()
     k0 = s.get("k_air0")  # available in initialization mode
-    assert rel(k0, 1.4 * (2.865e6 + 1e5) * 0.0906 ** 2 / 0.0333) < 1e-12
-    assert s.get("p_static") == 2.865e6
-    ms, mu, kt = 4871.0, 1554.0, 1.7933e6
+    assert rel(k0, linear_theory.k_air0(start)) < 1e-12
+    assert s.get("p_static") == start["p_0"]
+    ms, mu, kt, g, a0 = (start[n] for n in ("m_s", "m_u", "k_t", "g", "A_0"))
     b = k0 / ms + (k0 + kt) / mu
     c = k0 * kt / (ms * mu)
     w = np.sqrt([(b - np.sqrt(b * b - 4 * c)) / 2, (b + np.sqrt(b * b - 4 * c)) / 2]) / (2 * np.pi)
     assert rel(s.get("f_body"), w[0]) < 1e-9 and rel(s.get("f_wheel"), w[1]) < 1e-9
-    assert rel(s.get("F_s"), (ms + mu) * 9.81) < 1e-12
+    assert rel(s.get("F_s"), (ms + mu) * g) < 1e-12
     s.set(levelling=True)
-    assert rel(s.get("p_static"), ms * 9.81 / 0.0906) < 1e-12
+    assert rel(s.get("p_static"), ms * g / a0) < 1e-12
     s.fmu.exitInitializationMode()
 
 
-def test_static_equilibrium_stays_put(slave):
+def test_static_equilibrium_stays_put(slave, start):
     s = slave().start(stop_time=20, roadSource=2)
     s.run(20.0, 0.01)
     for name in ["z_s", "z_u", "vz_s", "vz_u", "a_s", "a_u", "F_t", "z_susp"]:
         assert s.get(name) == 0.0, name
-    assert s.get("p_e") == 2.865e6 + 1e5 and s.get("contact")
+    assert s.get("p_e") == start["p_0"] + start["p_a"] and s.get("contact")
 
 
 @pytest.mark.parametrize("spring", [1, 2])
-def test_step_input_settles_to_the_static_solution(slave, spring):
+def test_step_input_settles_to_the_static_solution(slave, start, spring):
     # A 10 mm road step: statically the whole car rises by 10 mm, springs back at design height.
     s = slave().start(stop_time=30, roadSource=2, airSpring=spring)
     s.set(q_in=0.01)
     s.run(30.0, 0.01)
     assert abs(s.get("z_s") - 0.01) < 1e-7 and abs(s.get("z_u") - 0.01) < 1e-7
     assert abs(s.get("F_t")) < 1e-2 and abs(s.get("z_susp")) < 1e-8
-    assert abs(s.get("F_air") - 2.865e6 * 0.0906) < 1e-2
+    assert abs(s.get("F_air") - start["p_0"] * start["A_0"]) < 1e-2
 
 
 def test_halving_the_substep_changes_results_by_less_than_0_1_percent(simulate):
@@ -269,7 +270,7 @@ def test_air_spring_collapse_is_a_discard(slave):
 
 
 def test_readme_variable_table_is_current():
-    import variables_table  # scripts/ is on sys.path (conftest)
+    import variables_table  # scripts/ is on pytest's pythonpath (pyproject.toml)
 
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     assert variables_table.table() in readme

@@ -10,11 +10,9 @@ from ctypes import c_double, c_int, c_void_p
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Model
 
 import linear_theory as theory
-from qcar.fmu import set_values
-from conftest import Logger, last, rel
+from conftest import Model, last, rel
 
 
 @pytest.fixture(scope="session")
@@ -22,38 +20,18 @@ def simulate_me(md, unzipdir):
     from fmpy import simulate_fmu
 
     def run(stop_time=60.0, output_interval=0.01, outputs=None, rtol=1e-6, **start_values):
-        return simulate_fmu(unzipdir, model_description=md, fmi_type="ModelExchange", stop_time=stop_time,
-                            output_interval=output_interval, relative_tolerance=rtol, start_values=start_values,
-                            output=outputs)
+        return simulate_fmu(
+            unzipdir,
+            model_description=md,
+            fmi_type="ModelExchange",
+            stop_time=stop_time,
+            output_interval=output_interval,
+            relative_tolerance=rtol,
+            start_values=start_values,
+            output=outputs,
+        )
 
     return run
-
-
-class Model:
-    """An FMU2Model instance at the start of continuous-time mode."""
-
-    def __init__(self, md, unzipdir, **params):
-        self.vars = {v.name: v for v in md.modelVariables}
-        self.log = Logger()
-        self.fmu = FMU2Model(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.modelExchange.modelIdentifier,
-                             instanceName="me")
-        self.fmu.instantiate(callbacks=self.log.callbacks)
-        set_values(self.fmu, self.vars, **params)
-        self.fmu.setupExperiment(startTime=0.0, stopTime=10.0)
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        self.fmu.newDiscreteStates()
-        self.fmu.enterContinuousTimeMode()
-        self.n = len(md.derivatives)
-        self.states = [md.modelVariables.index(d.variable.derivative) for d in md.derivatives]
-        self.state_vrs = [d.variable.derivative.valueReference for d in md.derivatives]
-        self.derivative_vrs = [d.variable.valueReference for d in md.derivatives]
-
-    def derivatives(self, x):
-        self.fmu.setContinuousStates((c_double * self.n)(*x), self.n)
-        out = (c_double * self.n)()
-        self.fmu.getDerivatives(out, self.n)
-        return np.array(out)
 
 
 def test_model_description_declares_model_exchange(md):
@@ -107,8 +85,9 @@ def test_cvode_matches_co_simulation(simulate_me, simulate):
 
 
 def test_lift_off_and_touch_down_are_located_as_state_events(simulate_me):
-    r = simulate_me(stop_time=8.0, roadClass=5, v=25.0, evaluationStart=1.0,
-                    outputs=["F_t", "F_s", "contact", "liftOffFraction"])
+    r = simulate_me(
+        stop_time=8.0, roadClass=5, v=25.0, evaluationStart=1.0, outputs=["F_t", "F_s", "contact", "liftOffFraction"]
+    )
     t = r["time"]
     # fmpy records outputs twice at an event; t = 1 s is the time event of the window start.
     events = np.flatnonzero((np.diff(t) == 0.0) & (np.abs(t[:-1] - 1.0) > 1e-9))
@@ -148,10 +127,14 @@ def test_air_spring_collapse_is_an_error_at_its_event(md, unzipdir):
     assert "the bag collapsed" in m.log.text()
 
 
-def test_linear_theory_through_model_exchange(simulate_me):
-    values = [last(simulate_me(stop_time=200.0, output_interval=0.02, airSpring=2, roadSeed=s, outputs=["a_wb", "DLC"]),
-                   "a_wb") for s in (1, 2)]
-    assert rel(np.mean(values), theory.responses()["a_wb"]) < 0.03
+def test_linear_theory_through_model_exchange(simulate_me, start):
+    values = [
+        last(
+            simulate_me(stop_time=200.0, output_interval=0.02, airSpring=2, roadSeed=s, outputs=["a_wb", "DLC"]), "a_wb"
+        )
+        for s in (1, 2)
+    ]
+    assert rel(np.mean(values), theory.responses(start)["a_wb"]) < 0.03
 
 
 @pytest.mark.parametrize("spring", [1, 2])
@@ -195,8 +178,9 @@ def test_directional_derivative_in_co_simulation(slave):
     s = slave().start(stop_time=1.0, roadSource=2)
     s.step(0.01)
     vrs = s.vars
-    d = s.fmu.getDirectionalDerivative([vrs["F_t"].valueReference, vrs["q"].valueReference],
-                                       [vrs["q_in"].valueReference], [1.0])
+    d = s.fmu.getDirectionalDerivative(
+        [vrs["F_t"].valueReference, vrs["q"].valueReference], [vrs["q_in"].valueReference], [1.0]
+    )
     assert d == pytest.approx([1.7933e6, 1.0], rel=1e-12)
 
 

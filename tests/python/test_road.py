@@ -32,14 +32,14 @@ def test_class_values_come_from_the_iso8608_table(simulate):
     table = gd_n0_table()
     for i, cls in enumerate("ABCDEFGH"):
         r = simulate(stop_time=0.01, output_interval=0.01, outputs=["roadRmsTheory"], roadClass=i + 1)
-        sigma2 = table[cls] * N0 ** 2 * (1 / 0.011 - 1 / 2.83)
+        sigma2 = table[cls] * N0**2 * (1 / 0.011 - 1 / 2.83)
         assert rel(last(r, "roadRmsTheory"), np.sqrt(sigma2)) < 1e-9, cls
 
 
 def third_octave_bands(n_lo, n_hi):
     """Nominal one-third-octave bands (base 10) inside [n_lo, n_hi]."""
     for fc in 10 ** (np.arange(-20, 10) / 10):
-        lo, hi = fc / 10 ** 0.05, fc * 10 ** 0.05
+        lo, hi = fc / 10**0.05, fc * 10**0.05
         if lo >= n_lo and hi <= n_hi:
             yield fc, lo, hi
 
@@ -49,7 +49,7 @@ def test_profile_psd_matches_gd_in_every_third_octave_band(simulate):
     free of leakage and of segment-averaging noise, so it shows the profile's own spectrum."""
     probe = simulate(stop_time=0.01, output_interval=0.01, outputs=["roadPeriod"], v=V)
     period = last(probe, "roadPeriod")
-    samples = 2 ** 17
+    samples = 2**17
     dt = period / (V * samples)
     r = simulate(stop_time=samples * dt, output_interval=dt, outputs=["q"], v=V, roadClass=2, roadSeed=1)
     q = r["q"][:samples]
@@ -61,7 +61,7 @@ def test_profile_psd_matches_gd_in_every_third_octave_band(simulate):
     for fc, lo, hi in third_octave_bands(0.011, 2.83):
         sel = (n >= lo) & (n < hi)
         measured = np.sum(psd[sel]) * dn
-        expected = gd0 * N0 ** 2 * (1 / lo - 1 / hi)
+        expected = gd0 * N0**2 * (1 / lo - 1 / hi)
         assert rel(measured, expected) < 0.05, f"band {fc:.3f} cycles/m: {measured} vs {expected}"
         checked += 1
     assert checked >= 22
@@ -70,7 +70,7 @@ def test_profile_psd_matches_gd_in_every_third_octave_band(simulate):
 
 
 def test_profile_rms_matches_the_band_variance(road):
-    sigma = np.sqrt(gd_n0_table()["B"] * N0 ** 2 * (1 / 0.011 - 1 / 2.83))
+    sigma = np.sqrt(gd_n0_table()["B"] * N0**2 * (1 / 0.011 - 1 / 2.83))
     assert abs(sigma - 7.6e-3) < 0.05e-3
     assert rel(np.std(road["q"]), sigma) < 0.03
 
@@ -102,8 +102,10 @@ def test_each_class_doubles_the_rms_and_seeds_are_reproducible(simulate):
 
 def test_road_memory_is_bounded_and_reported(simulate):
     r = simulate(output_interval=200, outputs=["roadMemoryBytes"])
-    assert 0 < last(r, "roadMemoryBytes") <= 4 * 2 ** 20
+    assert 0 < last(r, "roadMemoryBytes") <= 4 * 2**20
     # Over a drive long enough to resolve 10,000 harmonics, memory does not depend on their number.
-    harmonics = [simulate(stop_time=1, output_interval=1, outputs=["roadMemoryBytes"], roadHarmonics=nh,
-                          roadLength=8000.0) for nh in (100, 10000)]
+    harmonics = [
+        simulate(stop_time=1, output_interval=1, outputs=["roadMemoryBytes"], roadHarmonics=nh, roadLength=8000.0)
+        for nh in (100, 10000)
+    ]
     assert last(harmonics[0], "roadMemoryBytes") == last(harmonics[1], "roadMemoryBytes")

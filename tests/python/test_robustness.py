@@ -4,7 +4,7 @@ never a crash; physical extremes give valid results or a clear Discard/Error, ne
 from __future__ import annotations
 
 import ctypes
-from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
 import numpy as np
@@ -21,13 +21,34 @@ def lib(unzipdir):
     so = ctypes.CDLL(str(Path(unzipdir) / "binaries" / "linux64" / "QuarterCarAirSuspension.so"))
     so.fmi2Instantiate.restype = c_void_p
     so.fmi2Instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p, c_void_p, c_int, c_int]
-    for name in ["fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode",
-                 "fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
-                 "fmi2GetInteger", "fmi2Terminate", "fmi2Reset", "fmi2SetString", "fmi2GetString",
-                 "fmi2SetDebugLogging", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
-                 "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
-                 "fmi2GetRealStatus", "fmi2GetBooleanStatus", "fmi2SetRealInputDerivatives",
-                 "fmi2GetDirectionalDerivative", "fmi2GetRealOutputDerivatives", "fmi2CancelStep"]:
+    for name in [
+        "fmi2SetupExperiment",
+        "fmi2EnterInitializationMode",
+        "fmi2ExitInitializationMode",
+        "fmi2DoStep",
+        "fmi2GetReal",
+        "fmi2SetReal",
+        "fmi2SetInteger",
+        "fmi2SetBoolean",
+        "fmi2GetInteger",
+        "fmi2Terminate",
+        "fmi2Reset",
+        "fmi2SetString",
+        "fmi2GetString",
+        "fmi2SetDebugLogging",
+        "fmi2GetFMUstate",
+        "fmi2SetFMUstate",
+        "fmi2FreeFMUstate",
+        "fmi2SerializedFMUstateSize",
+        "fmi2SerializeFMUstate",
+        "fmi2DeSerializeFMUstate",
+        "fmi2GetRealStatus",
+        "fmi2GetBooleanStatus",
+        "fmi2SetRealInputDerivatives",
+        "fmi2GetDirectionalDerivative",
+        "fmi2GetRealOutputDerivatives",
+        "fmi2CancelStep",
+    ]:
         getattr(so, name).restype = c_int
     so.fmi2DoStep.argtypes = [c_void_p, c_double, c_double, c_int]
     so.fmi2SetupExperiment.argtypes = [c_void_p, c_int, c_double, c_double, c_int, c_double]
@@ -43,8 +64,11 @@ class Raw:
         self.lib, self.md, self.log = lib, md, Logger()
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         # A c_void_p, so that calls without argtypes pass the whole pointer.
-        self.c = c_void_p(lib.fmi2Instantiate(name, 1, md.guid.encode(), b"file:///tmp",
-                                              ctypes.addressof(self.log.callbacks), 0, logging_on))
+        self.c = c_void_p(
+            lib.fmi2Instantiate(
+                name, 1, md.guid.encode(), b"file:///tmp", ctypes.addressof(self.log.callbacks), 0, logging_on
+            )
+        )
         assert self.c.value
 
     def init(self, stop=10.0):
@@ -103,8 +127,12 @@ def test_instantiate_refuses_bad_arguments(lib, md):
     assert not lib.fmi2Instantiate(b"x", 1, None, b"", cb, 0, 0)
     assert not lib.fmi2Instantiate(b"x", 1, b"{nope}", b"", cb, 0, 0)
     text = log.text()
-    for expected in ["instanceName must be", "must be fmi2ModelExchange (0) or fmi2CoSimulation (1)",
-                     "fmuGUID must be", "does not match"]:
+    for expected in [
+        "instanceName must be",
+        "must be fmi2ModelExchange (0) or fmi2CoSimulation (1)",
+        "fmuGUID must be",
+        "does not match",
+    ]:
         assert expected in text, expected
     c = c_void_p(lib.fmi2Instantiate(b"x", 1, md.guid.encode(), None, cb, 0, 0))  # no resource location is fine
     assert c.value
@@ -144,14 +172,17 @@ def test_communication_point_must_match(raw):
     assert r.step(0.01, 0.01) == OK
 
 
-@pytest.mark.parametrize("name,value,message", [
-    ("m_s", 0.0, "m_s = 0 kg is invalid"),
-    ("k_t", 0.0, "k_t = 0 N/m is invalid"),
-    ("V_0", 0.0, "V_0 = 0 m3 is invalid"),
-    ("A_0", 0.0, "A_0 = 0 m2 is invalid"),
-    ("p_0", -2e5, "p_0 = -200000 Pa (gauge) is invalid"),
-    ("n_max", 0.005, "n_max = 0.005 1/m is invalid"),
-])
+@pytest.mark.parametrize(
+    "name,value,message",
+    [
+        ("m_s", 0.0, "m_s = 0 kg is invalid"),
+        ("k_t", 0.0, "k_t = 0 N/m is invalid"),
+        ("V_0", 0.0, "V_0 = 0 m3 is invalid"),
+        ("A_0", 0.0, "A_0 = 0 m2 is invalid"),
+        ("p_0", -2e5, "p_0 = -200000 Pa (gauge) is invalid"),
+        ("n_max", 0.005, "n_max = 0.005 1/m is invalid"),
+    ],
+)
 def test_out_of_range_parameters_are_refused_at_initialization(raw, name, value, message):
     r = raw()
     assert r.set_real(name, value) == OK
@@ -161,9 +192,18 @@ def test_out_of_range_parameters_are_refused_at_initialization(raw, name, value,
     assert message in r.log.text(), r.log.text()
 
 
-@pytest.mark.parametrize("name,value", [("n", 1.5), ("n", 0.9), ("v", -1.0), ("m_s", -1.0),
-                                        ("q_in", float("nan")), ("maxSolverStep", float("inf")),
-                                        ("maxSolverStep", 0.0)])
+@pytest.mark.parametrize(
+    "name,value",
+    [
+        ("n", 1.5),
+        ("n", 0.9),
+        ("v", -1.0),
+        ("m_s", -1.0),
+        ("q_in", float("nan")),
+        ("maxSolverStep", float("inf")),
+        ("maxSolverStep", 0.0),
+    ],
+)
 def test_out_of_range_values_are_refused_when_set(raw, name, value):
     r = raw()
     assert r.set_real(name, value) == ERROR

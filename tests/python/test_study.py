@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from conftest import rel
+from qcar import ParameterError
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +21,7 @@ def car(fmu_path):
 def test_run_returns_a_table_and_names_are_checked(car):
     r = car.run(stop_time=2.0, output_interval=0.5, outputs=["a_s", "q"], roadClass="C", airSpring="Linear")
     assert list(r.dtype.names) == ["time", "a_s", "q"] and len(r) == 5
-    with pytest.raises(KeyError):
+    with pytest.raises(ParameterError, match="no_such_parameter is not a parameter"):
         car.run(stop_time=1.0, no_such_parameter=1.0)
 
 
@@ -46,7 +47,8 @@ def test_sweep_on_a_local_cluster_with_failures_and_reruns(fmu_path, tmp_path, c
     grid = {"v": [10.0, 40.0], "roadSeed": [1, 2]}  # 40 m/s breaks the sample-rate limit
     first = sweep(fmu_path, grid, table, workers=2, stop_time=20.0, progress=False)
     assert first["total"] == 4 and first["ran"] == 4 and len(first["failed"]) == 2
-    assert all(f["v"] == 40.0 and "FMICallException" in f["error"] for f in first["failed"])
+    # The FMU's own reason is in the table, not only fmpy's status code.
+    assert all(f["v"] == 40.0 and "sample" in f["error"] and "status 3" in f["error"] for f in first["failed"])
     rows = load_table(table)
     assert len(rows) == 4 and set(rows["status"]) == {"ok", "failed"}
     ok = rows[rows["status"] == "ok"].set_index("roadSeed")
@@ -63,8 +65,17 @@ def test_sweep_on_a_local_cluster_with_failures_and_reruns(fmu_path, tmp_path, c
 def test_design_exploration(fmu_path, tmp_path):
     from qcar.design import explore
 
-    r = explore(fmu_path, tmp_path, V_0=[0.02, 0.05, 0.1], c=[1e4, 2.5e4], dlc_max=0.15, travel_max=0.01,
-                workers=2, stop_time=40.0, progress=False)
+    r = explore(
+        fmu_path,
+        tmp_path,
+        V_0=[0.02, 0.05, 0.1],
+        c=[1e4, 2.5e4],
+        dlc_max=0.15,
+        travel_max=0.01,
+        workers=2,
+        stop_time=40.0,
+        progress=False,
+    )
     assert (tmp_path / "design_pareto.png").stat().st_size > 0
     assert r["best"] is not None and r["feasible"] >= 1
     front = r["front"]
@@ -77,7 +88,7 @@ def test_design_exploration(fmu_path, tmp_path):
 
 
 def test_cli_fig3(fmu_path, tmp_path, capsys):
-    from qcar.__main__ import main
+    from qcar.cli import main
 
     assert main(["--fmu", str(fmu_path), "fig3", "--out", str(tmp_path), "--stop-time", "30"]) == 0
     text = capsys.readouterr().out
@@ -85,16 +96,16 @@ def test_cli_fig3(fmu_path, tmp_path, capsys):
     assert (tmp_path / "fig3_time_history.png").stat().st_size > 0
 
 
-def test_two_axle_script(fmu_path, tmp_path, capsys):
-    import two_axle
+def test_cli_two_axle(fmu_path, tmp_path, capsys):
+    from qcar.cli import main
 
-    assert two_axle.main(["--fmu", str(fmu_path), "--stop-time", "12", "--out", str(tmp_path)]) == 0
+    assert main(["--fmu", str(fmu_path), "two-axle", "--stop-time", "12", "--out", str(tmp_path)]) == 0
     assert "rear" in capsys.readouterr().out and (tmp_path / "two_axle.png").exists()
 
 
-def test_seed_spread_of_the_reference_case_covers_the_theory(car):
+def test_seed_spread_of_the_reference_case_covers_the_theory(car, start):
     import linear_theory
 
     values = [car.summary(stop_time=200.0, roadSeed=s)["a_wb"] for s in (1, 2, 3, 4)]
-    theory = linear_theory.responses()["a_wb"]
+    theory = linear_theory.responses(start)["a_wb"]
     assert rel(sum(values) / len(values), theory) < 0.03

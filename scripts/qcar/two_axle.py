@@ -5,8 +5,6 @@ ride comfort and DLC and writes out/two_axle.png."""
 
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -14,27 +12,26 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from qcar import QuarterCar  # noqa: E402
-from qcar.master import two_axle  # noqa: E402
+from .fmu import QuarterCar  # noqa: E402
+from .master import two_axle  # noqa: E402
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--fmu", default=None)
-    p.add_argument("--road-class", default="B")
-    p.add_argument("--v", type=float, default=20.0)
-    p.add_argument("--wheelbase", type=float, default=4.0)
-    p.add_argument("--stop-time", type=float, default=60.0)
-    p.add_argument("--step", type=float, default=0.005)
-    p.add_argument("--out", default="out")
-    a = p.parse_args(argv)
-    with QuarterCar(a.fmu) as car:
-        r = two_axle(car, road_class=a.road_class, v=a.v, wheelbase=a.wheelbase, stop_time=a.stop_time,
-                     step=a.step, evaluationStart=min(10.0, a.stop_time / 2))
+def main(car: QuarterCar, out: Path, road_class="B", v=20.0, wheelbase=4.0, stop_time=60.0, step=0.005) -> int:
+    """`qcar two-axle`: runs the composition, prints both axles and writes out/two_axle.png."""
+    r = two_axle(
+        car,
+        road_class=road_class,
+        v=v,
+        wheelbase=wheelbase,
+        stop_time=stop_time,
+        step=step,
+        evaluationStart=min(10.0, stop_time / 2),
+    )
     for axle, s in r["summary"].items():
-        print(f"{axle:5s}: a_wb = {s['a_wb']:.4f} m/s2, DLC = {s['DLC']:.4f}, z_susp_rms = {s['z_susp_rms'] * 1e3:.2f} mm")
-    out = Path(a.out)
+        print(
+            f"{axle:5s}: a_wb = {s['a_wb']:.4f} m/s2, DLC = {s['DLC']:.4f}, z_susp_rms = {s['z_susp_rms'] * 1e3:.2f} mm"
+        )
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t, s = r["time"], r["series"]
     sel = (t > 10) & (t < 14)
@@ -52,7 +49,3 @@ def main(argv=None) -> int:
     fig.savefig(out / "two_axle.png", dpi=110)
     print(f"plot written to {out / 'two_axle.png'}")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -4,8 +4,6 @@ of 1, 10 and 100 ms. Writes docs/figures/convergence.png (or --out) and prints t
 
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -14,14 +12,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from qcar import QuarterCar  # noqa: E402
+from .fmu import QuarterCar  # noqa: E402
 
 NAMES = ["a_wb", "DLC", "z_susp_rms"]
 
 
 def study(car: QuarterCar, stop_time=200.0, road_class="B", v=20.0):
-    steps = [1e-3 / 2 ** k for k in range(5)]  # 1 ms ... 1/16 ms
+    steps = [1e-3 / 2**k for k in range(5)]  # 1 ms ... 1/16 ms
     values = {h: car.summary(stop_time=stop_time, maxSolverStep=h, roadClass=road_class, v=v) for h in steps}
     ref = values[steps[-1]]
     errors = {h: {n: abs(values[h][n] / ref[n] - 1) for n in NAMES} for h in steps[:-1]}
@@ -32,14 +29,9 @@ def study(car: QuarterCar, stop_time=200.0, road_class="B", v=20.0):
     return steps, values, errors, comm
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--fmu", default=None)
-    p.add_argument("--out", type=Path, default=Path("docs/figures"))
-    p.add_argument("--stop-time", type=float, default=200.0)
-    a = p.parse_args(argv)
-    with QuarterCar(a.fmu) as car:
-        steps, values, errors, comm = study(car, a.stop_time)
+def main(car: QuarterCar, out: Path, stop_time: float = 200.0) -> int:
+    """`qcar convergence`: prints the tables and writes out/convergence.png."""
+    steps, values, errors, comm = study(car, stop_time)
     print("maxSolverStep      a_wb          DLC           z_susp_rms    (relative to 1/16 ms)")
     for h, e in errors.items():
         print(f"  {h * 1e3:8.4f} ms  " + "  ".join(f"{e[n]:12.2e}" for n in NAMES))
@@ -47,7 +39,7 @@ def main(argv=None) -> int:
     print("communication step (maxSolverStep 1 ms): relative to 1 ms")
     for dt, v in comm.items():
         print(f"  {dt * 1e3:6.0f} ms   " + "  ".join(f"{abs(v[n] / base[n] - 1):12.2e}" for n in NAMES))
-    a.out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(6, 4.5))
     hs = np.array(list(errors))
     for n in NAMES:
@@ -60,10 +52,6 @@ def main(argv=None) -> int:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(a.out / "convergence.png", dpi=110)
-    print(f"plot: {a.out / 'convergence.png'}")
+    fig.savefig(out / "convergence.png", dpi=110)
+    print(f"plot: {out / 'convergence.png'}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
