@@ -50,8 +50,10 @@ def test_model_description_is_complete(md, fmu_path):
     # vendor annotation, and min/max span the items.
     assert not [t for t in md.typeDefinitions if t.type == "Enumeration"]
     root = ET.fromstring(zipfile.ZipFile(fmu_path).read("modelDescription.xml"))
-    switches = {s.get("variable"): [(i.get("name"), int(i.get("value"))) for i in s.iter("Item")]
-                for s in root.findall("VendorAnnotations/Tool[@name='qcar']/Switches/Switch")}
+    switches = {
+        s.get("variable"): [(i.get("name"), int(i.get("value"))) for i in s.iter("Item")]
+        for s in root.findall("VendorAnnotations/Tool[@name='qcar']/Switches/Switch")
+    }
     assert [n for n, _ in switches["airSpring"]] == ["Nonlinear", "Linear"]
     assert [n for n, _ in switches["roadSource"]] == ["Internal", "External"]
     assert [n for n, _ in switches["roadClass"]] == list("ABCDEFGH")
