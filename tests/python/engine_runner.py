@@ -7,7 +7,8 @@ instead of taking pytest down.
     python engine_runner.py libcosim|ecos FMU '{"roadClass": 3, "v": 20.0}' STOP STEP
 
 prints {"variables": {name: type}, "values": {name: value at STOP}, "time": t_end}, where
-`variables` is every variable the engine exposes by name and `values` the outputs of READ_BACK that it exposes, read back.
+`variables` is every variable the engine exposes by name, and `values` holds those outputs of
+READ_BACK that it exposes, read back at STOP.
 Python types in the start values choose the FMI type: float Real, bool Boolean, int Integer.
 """
 
@@ -82,7 +83,7 @@ def run_ecos(fmu: str, start: dict, stop: float, step: float, names: dict) -> di
             for name, fmi_type in names.items():
                 try:
                     getattr(sim, getters[fmi_type])(f"{INSTANCE}::{name}")
-                except Exception:  # noqa: BLE001, S112 (ecospy raises a bare Exception for an unknown name)
+                except Exception:  # ecospy raises a bare Exception for an unknown name
                     continue
                 seen[name] = fmi_type
             sim.step_until(stop)
