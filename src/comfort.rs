@@ -100,6 +100,23 @@ impl WkFilter {
         }
     }
 
+    /// The largest modulus of the filter's poles, 1/s (the 100 Hz band limit): the fastest
+    /// mode the solver integrates along with the car.
+    pub fn fastest_rate(&self) -> f64 {
+        self.sections
+            .iter()
+            .map(|b| {
+                // Roots of s^2 + a1 s + a0.
+                let disc = b.a1 * b.a1 - 4.0 * b.a0;
+                if disc < 0.0 {
+                    b.a0.sqrt()
+                } else {
+                    (b.a1 + disc.sqrt()) / 2.0
+                }
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Complex gain of the analog filter at `f_hz`.
     pub fn response(&self, f_hz: f64) -> Complex<f64> {
         let s = Complex::new(0.0, 2.0 * PI * f_hz);
@@ -219,6 +236,12 @@ impl RunningRms {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fastest_pole_is_the_100_hz_band_limit() {
+        let rate = WkFilter::iso2631_wk().fastest_rate();
+        assert!((rate - 2.0 * PI * 100.0).abs() < 1e-9 * rate, "{rate}");
+    }
 
     /// ISO 2631-1 Table 3, Wk x 1000 at the nominal one-third-octave centres (copied from
     /// shared/reference/iso2631-1_wk_table3.csv so the tests stand alone).

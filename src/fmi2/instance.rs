@@ -443,15 +443,9 @@ impl Instance {
                 "fmi2DoStep: communicationStepSize = {h} is invalid: it must be finite and > 0"
             ));
         }
-        let t = self.model.time();
-        let tolerance = 1e-9 * t.abs().max(1.0) + 1e-6 * h;
-        if !(current.is_finite() && (current - t).abs() <= tolerance) {
-            return self.error(&format!(
-                "fmi2DoStep: currentCommunicationPoint = {current} does not match the FMU's time {t} \
-                 (tolerance {tolerance:e} s); steps must follow each other"
-            ));
-        }
-        match self.model.do_step_to(current + h) {
+        // The model checks the communication point (absolute tolerance tied to the substep),
+        // the work of the call and the clock's resolution.
+        match self.model.do_step_at(current, h) {
             Ok(substeps) => {
                 if self.is_enabled(Category::Solver) || self.is_enabled(Category::All) {
                     self.log(

@@ -16,6 +16,51 @@ use super::ModelError;
 pub const MAX_EXCITATION_STEP_PRODUCT: f64 = 0.1;
 /// Road length when no stop time is known and `roadLength` = 0, m.
 pub const DEFAULT_ROAD_LENGTH: f64 = 10_000.0;
+/// Largest substep times the modulus of the car's fastest mode (eigenvalue of eqs. 1-2
+/// linearised at design height, in contact and in the air) for which RK4 stays converged: at
+/// this product RK4's error per step on the mode, |z|^5/120, is 6e-7 of its amplitude, and the
+/// sampled grid over the declared parameter box (`model::tests::converged`) stays within 0.1 %
+/// of the solution at a quarter of the substep.
+pub const MODE_STEP_PRODUCT: f64 = 0.15;
+/// Largest substep times the modulus of the Wk filter's fastest pole (the 100 Hz band limit,
+/// 628 1/s): well inside RK4's stability region (|z| < 2.8 on both axes). The filter's accuracy
+/// at the road's frequencies is the sample-rate limit's business; with maxSolverStep <= 1 ms
+/// this bound (1.6 ms) never binds, it is kept so that the choice names every mode.
+pub const WK_STEP_PRODUCT: f64 = 1.0;
+/// How much the nonlinear air spring may stiffen over k_air0 (at a compression to about 56 %
+/// of V_0 with n = 1.4) before its modes outgrow the substep: the substep is chosen for the car
+/// with this stiffness, and a step whose spring stiffens further is discarded with the reason.
+pub const STIFFENING_HEADROOM: f64 = 4.0;
+/// During a run the spring may stiffen until h |lambda| reaches this multiple of the
+/// product the substep was chosen for (0.45 for well damped modes: RK4's error per step on
+/// the mode stays below 2e-4 over the brief excursions near collapse); beyond it the step is
+/// discarded.
+pub const RUNTIME_STEP_PRODUCT_FACTOR: f64 = 3.0;
+/// Smallest damping ratio of the car's modes in contact for which lift-off is allowed: a
+/// lighter damped wheel bounces on the road almost elastically, and such bouncing is chaotic
+/// (a_wb 30 % apart between the substep and a quarter of it for k_t = 1e10 N/m), so no fixed
+/// step gives a converged number.
+pub const MIN_LIFT_OFF_DAMPING: f64 = 0.01;
+/// Smallest substep the FMU takes, s: at most 1e6 RK4 substeps per simulated second (about
+/// half a second of CPU). A configuration that needs less is refused at initialization.
+pub const MIN_SUBSTEP: f64 = 1e-6;
+/// Most substeps one fmi2DoStep may take (about 5 s of CPU): a longer communication step is
+/// refused before any work, so no call runs for ever.
+pub const MAX_SUBSTEPS_PER_CALL: f64 = 1e7;
+/// The communication-point tolerance as a fraction of the substep: fmi2DoStep's
+/// currentCommunicationPoint must match the FMU's time to within this much of a substep, and
+/// the clock (a double at the experiment's times) must resolve a quarter of that.
+pub const COMMUNICATION_TOLERANCE_FRACTION: f64 = 1e-2;
+
+/// Spacing of doubles at `x`: the resolution of a clock that reads `x`.
+pub fn ulp(x: f64) -> f64 {
+    let a = x.abs();
+    if a.is_finite() {
+        f64::from_bits(a.to_bits() + 1) - a
+    } else {
+        f64::INFINITY
+    }
+}
 
 #[derive(Clone, Debug)]
 pub(super) enum RoadInput {
@@ -33,8 +78,18 @@ pub(super) struct Config {
     pub wk: WkFilter,
     pub road: RoadInput,
     #[cfg_attr(feature = "trivial-model", allow(dead_code))]
-    pub max_step: f64,
-    pub start_time: f64,
+    /// The RK4 substep, s: maxSolverStep, or less where the car's fastest mode needs it.
+    pub substep: f64,
+    /// Time between the internal road's grid nodes under the tyre, s, when the car's fastest
+    /// mode is faster than one radian per node (then substeps end at the nodes, see the solver);
+    /// `None` otherwise and for the external road.
+    pub road_node_interval: Option<f64>,
+    /// Air-spring stiffness up to which `substep` resolves the car's modes (the product with
+    /// the fastest mode stays <= MODE_STEP_PRODUCT), N/m; the solver discards a step whose
+    /// spring stiffens beyond it. Infinite for the linear spring.
+    pub k_air_limit: f64,
+    /// Start of the evaluation window, s since the experiment's start (everything in the
+    /// configuration runs in time since the start; the model keeps the absolute start).
     pub evaluation_start: f64,
     /// Wk filter and statistics on (parameter `evaluation`).
     pub evaluate: bool,
@@ -59,9 +114,9 @@ fn require(ok: bool, message: impl FnOnce() -> String) -> Result<(), ModelError>
 /// Checks every parameter and their combinations; the message names the variable, its value
 /// and what is allowed.
 pub(super) fn validate(p: &Parameters) -> Result<(), ModelError> {
-    require(p.maxSolverStep >= 1e-7, || {
+    require(p.maxSolverStep >= MIN_SUBSTEP, || {
         format!(
-            "maxSolverStep = {} s is invalid: it must be at least 1e-7 s",
+            "maxSolverStep = {} s is invalid: it must be at least {MIN_SUBSTEP:e} s",
             p.maxSolverStep
         )
     })?;
@@ -265,6 +320,23 @@ impl Config {
             }
             RoadSource::External => RoadInput::External,
         };
+        let wk = WkFilter::iso2631_wk();
+        let choice = choose_substep(&car, &wk, maxSolverStep, evaluation)?;
+        notes.push(choice.note.clone());
+        let road_node_interval = match &road {
+            RoadInput::Internal { profile, speed } if *speed > 0.0 => {
+                let interval = profile.spacing() / speed;
+                (choice.rate_car * interval > 1.0).then_some(interval)
+            }
+            _ => None,
+        };
+        if let Some(interval) = road_node_interval {
+            notes.push(format!(
+                "solver: the car's fastest mode ({:.4e} 1/s) is faster than the road's nodes pass \
+                 (every {interval:.4e} s): substeps also end at the nodes",
+                choice.rate_car
+            ));
+        }
         let (f_body, f_wheel) = car.natural_frequencies();
         let calculated = CalculatedParameters {
             p_static: car.air_spring.p_static,
@@ -286,17 +358,212 @@ impl Config {
         };
         let config = Config {
             car,
-            wk: WkFilter::iso2631_wk(),
+            wk,
             road,
-            max_step: maxSolverStep,
-            start_time,
-            evaluation_start: start_time + evaluationStart,
+            substep: choice.substep,
+            k_air_limit: choice.k_air_limit,
+            road_node_interval,
+            evaluation_start: evaluationStart,
             evaluate: evaluation,
         };
+        check_clock(&config, start_time, "startTime")
+            .and_then(|()| stop_time.map_or(Ok(()), |t| check_clock(&config, t, "stopTime")))
+            .map_err(ModelError::InvalidParameters)?;
+        let values = [
+            ("p_static", calculated.p_static),
+            ("k_air0", calculated.k_air0),
+            ("f_body", calculated.f_body),
+            ("f_wheel", calculated.f_wheel),
+            ("F_s", calculated.F_s),
+            ("roadRmsTheory", calculated.roadRmsTheory),
+            ("roadPeriod", calculated.roadPeriod),
+        ];
+        for (name, value) in values {
+            require(value.is_finite(), || {
+                format!(
+                    "the parameters give {name} = {value}, which is not finite: they are too large \
+                     for double precision together"
+                )
+            })?;
+        }
         Ok(Built {
             config,
             calculated,
             notes,
         })
+    }
+}
+
+/// The substep and why.
+struct SubstepChoice {
+    substep: f64,
+    rate_car: f64,
+    k_air_limit: f64,
+    note: String,
+}
+
+/// Chooses the RK4 substep from the fastest mode of the model (issue 13): the eigenvalues of
+/// eqs. 1-2 linearised at design height with the tyre in contact and with the wheel in the air,
+/// and the poles of the Wk filter. Refuses an unstable static equilibrium, and a configuration
+/// whose modes need substeps below [`MIN_SUBSTEP`].
+fn choose_substep(
+    car: &QuarterCar,
+    wk: &WkFilter,
+    max_step: f64,
+    evaluate: bool,
+) -> Result<SubstepChoice, ModelError> {
+    let k_air0 = car.air_spring.design_height_stiffness();
+    require(k_air0.is_finite() && k_air0 > 0.0, || {
+        format!(
+            "unstable static equilibrium: the air spring's stiffness at design height k_air0 = \
+             n (p_static + p_a) alpha A_0 / V_0 + p_static beta = {k_air0:.6e} N/m must be > 0 \
+             (p_static = {} Pa, alpha = {} m2, beta = {} m); a negative beta makes the force \
+             fall on compression",
+            car.air_spring.p_static, car.air_spring.alpha, car.air_spring.beta
+        )
+    })?;
+    let growing = car
+        .modes(k_air0, true)
+        .into_iter()
+        .find(|l| l.re > 1e-9 * l.norm() || l.re.is_nan());
+    if let Some(l) = growing {
+        return Err(ModelError::InvalidParameters(format!(
+            "unstable static equilibrium: the linearised car has a mode {l:.4e} 1/s that grows"
+        )));
+    }
+    let k_design = match car.air_spring.kind {
+        AirSpringKind::Linear => k_air0,
+        AirSpringKind::Nonlinear => STIFFENING_HEADROOM * k_air0,
+    };
+    if car.tyre.lift_off {
+        let zeta = car
+            .modes(k_air0, true)
+            .iter()
+            .map(|l| -l.re / l.norm())
+            .fold(f64::INFINITY, f64::min);
+        require(zeta >= MIN_LIFT_OFF_DAMPING, || {
+            format!(
+                "tyreLiftOff with a lightly damped wheel: the car's least damped mode in contact has a \
+                 damping ratio {zeta:.2e} < {MIN_LIFT_OFF_DAMPING} (k_t = {} N/m, c_t = {} N.s/m, \
+                 c = {} N.s/m, m_u = {} kg); its bouncing on the road would be chaotic and no step \
+                 converges: raise c_t or c, lower k_t, or set tyreLiftOff = false",
+                car.tyre.k_t, car.tyre.c_t, car.c, car.m_u
+            )
+        })?;
+    }
+    let rate_car = car.fastest_rate(k_design);
+    let rate_wk = if evaluate { wk.fastest_rate() } else { 0.0 };
+    let h_car = car
+        .all_modes(k_design)
+        .map(|l| mode_step_product(l) / l.norm())
+        .fold(f64::INFINITY, f64::min);
+    let h_wk = WK_STEP_PRODUCT / rate_wk;
+    let substep = max_step.min(h_car).min(h_wk);
+    let needed_by = if substep == max_step {
+        "maxSolverStep"
+    } else if substep == h_car {
+        "the car's fastest mode"
+    } else {
+        "the Wk filter's fastest pole"
+    };
+    let car_description = || {
+        format!(
+            "m_s = {} kg, m_u = {} kg, c = {} N.s/m, k_air0 = {k_air0:.4e} N/m, k_t = {} N/m, c_t = {} N.s/m",
+            car.m_s, car.m_u, car.c, car.tyre.k_t, car.tyre.c_t
+        )
+    };
+    require(substep.is_finite() && substep >= MIN_SUBSTEP, || {
+        format!(
+            "stiff parameters: the fastest mode of the linearised car is |lambda| = {rate_car:.4e} 1/s \
+             ({}, modes taken with the spring up to k_air = {k_design:.4e} N/m, in contact and in the air), so RK4 would need substeps h <= {h_car:.3e} s to stay converged (h |lambda| <= \
+             {MODE_STEP_PRODUCT}, less for lightly damped modes); the FMU takes no substep below {MIN_SUBSTEP:e} s (at most {:.0e} \
+             substeps per simulated second)",
+            car_description(),
+            1.0 / MIN_SUBSTEP
+        )
+    })?;
+    let k_air_limit = match car.air_spring.kind {
+        AirSpringKind::Linear => f64::INFINITY,
+        AirSpringKind::Nonlinear => stiffness_limit(car, k_design, substep),
+    };
+    let note = format!(
+        "solver: RK4 substep h = {substep:.6e} s, set by {needed_by} (maxSolverStep = {max_step:e} s; \
+         fastest mode of the car |lambda| = {rate_car:.4e} 1/s at k_air = {k_design:.4e} N/m, \
+         h |lambda| = {:.3}; \
+         Wk filter {rate_wk:.4e} 1/s); the air spring may stiffen to k_air = {k_air_limit:.4e} N/m \
+         before the substep no longer resolves it",
+        substep * rate_car
+    );
+    Ok(SubstepChoice {
+        substep,
+        rate_car,
+        k_air_limit,
+        note,
+    })
+}
+
+/// The largest spring stiffness, from `k_design` (which `substep` resolves by construction)
+/// up, at which `substep` still resolves the car's fastest mode (h |lambda| <= MODE_STEP_PRODUCT),
+/// by doubling and bisection.
+fn stiffness_limit(car: &QuarterCar, k_design: f64, substep: f64) -> f64 {
+    let resolved = |k: f64| {
+        car.all_modes(k)
+            .all(|l| substep * l.norm() <= RUNTIME_STEP_PRODUCT_FACTOR * mode_step_product(l))
+    };
+    let (mut lo, mut hi) = (k_design, 2.0 * k_design);
+    while resolved(hi) {
+        lo = hi;
+        hi *= 2.0;
+        if !hi.is_finite() || hi > 1e6 * k_design {
+            return hi;
+        }
+    }
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if resolved(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// Largest h |lambda| for a mode `lambda`: [`MODE_STEP_PRODUCT`], or less for a lightly
+/// damped mode, where RK4's own dissipation per step, (h |lambda|)^6 / 144 of the energy, must
+/// stay below 1 % of the mode's physical damping per step, 2 zeta h |lambda| (zeta =
+/// -Re lambda / |lambda|, at least 1e-6): h |lambda| <= (1.44 zeta)^(1/5).
+fn mode_step_product(lambda: nalgebra::Complex<f64>) -> f64 {
+    let norm = lambda.norm();
+    if norm == 0.0 {
+        return MODE_STEP_PRODUCT;
+    }
+    let zeta = (-lambda.re / norm).max(1e-6);
+    MODE_STEP_PRODUCT.min((1.44 * zeta).powf(0.2))
+}
+
+/// Whether a clock reading `time` resolves the communication-point tolerance of `config`'s
+/// substep; the message says what to do if not.
+pub(super) fn check_clock(config: &Config, time: f64, name: &str) -> Result<(), String> {
+    let tolerance = config.communication_tolerance();
+    let resolution = ulp(time);
+    if time.is_finite() && resolution <= tolerance / 4.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "{name} = {time:e} s cannot be represented finely enough: a double at that time resolves \
+             only {resolution:.3e} s, but substeps of {:.3e} s need times to {:.3e} s (a quarter of \
+             the communication-point tolerance, {COMMUNICATION_TOLERANCE_FRACTION} of a substep); \
+             start the experiment nearer 0 (results do not depend on the start time)",
+            config.substep,
+            tolerance / 4.0
+        ))
+    }
+}
+
+impl Config {
+    /// How far fmi2DoStep's currentCommunicationPoint may be from the FMU's time, s.
+    pub fn communication_tolerance(&self) -> f64 {
+        COMMUNICATION_TOLERANCE_FRACTION * self.substep
     }
 }

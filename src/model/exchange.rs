@@ -31,14 +31,17 @@ impl Model {
 
     /// fmi2SetTime. In Model Exchange the evaluation window is the time since its start.
     pub fn set_time(&mut self, t: f64) -> Result<(), ModelError> {
-        let evaluation_start = self.config()?.evaluation_start;
-        if !t.is_finite() {
-            return Err(ModelError::InvalidParameters(format!(
-                "time {t} is not finite"
+        let cfg = self.config()?;
+        let elapsed = t - self.start_time;
+        if !(t.is_finite() && elapsed >= -cfg.communication_tolerance()) {
+            return Err(ModelError::InvalidCall(format!(
+                "time {t} s is invalid: it must be finite and not before the start time {} s",
+                self.start_time
             )));
         }
-        self.sim.time = t;
-        self.sim.window_time = (t - evaluation_start).max(0.0);
+        let window_time = (elapsed - cfg.evaluation_start).max(0.0);
+        self.sim.time = elapsed;
+        self.sim.window_time = window_time;
         self.sim.cache = None;
         Ok(())
     }
@@ -47,7 +50,16 @@ impl Model {
     /// right-hand sides switch on there).
     pub fn next_time_event(&self) -> Option<f64> {
         let cfg = self.config.as_ref()?;
-        (cfg.evaluate && self.sim.time < cfg.evaluation_start).then_some(cfg.evaluation_start)
+        (cfg.evaluate && !self.window_open()).then_some(self.start_time + cfg.evaluation_start)
+    }
+
+    /// Whether the evaluation window has started at the current time; an importer's time at
+    /// the window's time event counts as in it even where the absolute time rounded.
+    pub(super) fn window_open(&self) -> bool {
+        self.config.as_ref().is_some_and(|cfg| {
+            let event = self.start_time + cfg.evaluation_start;
+            self.sim.time >= cfg.evaluation_start - 2.0 * super::config::ulp(event)
+        })
     }
 
     /// The right-hand side at the current time and states.
@@ -55,10 +67,10 @@ impl Model {
         let cfg = self.config()?;
         let t = self.sim.time;
         let road = cfg.road_at(t, &self.external_road(t));
-        cfg.rhs(road, &self.sim.y, t >= cfg.evaluation_start)
+        cfg.rhs(road, &self.sim.y, self.window_open())
             .map_err(|e| ModelError::Discard {
                 message: e.to_string(),
-                last_successful_time: t,
+                last_successful_time: self.time(),
             })
     }
 
@@ -112,7 +124,8 @@ impl Model {
 
     /// Samples the peak |a_w| (fmi2CompletedIntegratorStep and events in Model Exchange).
     pub fn record_peak(&mut self) -> Result<(), ModelError> {
-        let in_window = self.sim.time >= self.config()?.evaluation_start;
+        self.config()?;
+        let in_window = self.window_open();
         let (_, now) = self.evaluation_now()?;
         if in_window {
             self.sim.peak_a_w = self.sim.peak_a_w.max(now.a_w.abs());

@@ -41,7 +41,7 @@ impl Model {
                 .state_at(z, now.acc.pressure)
                 .map_err(|e| ModelError::Discard {
                     message: e.to_string(),
-                    last_successful_time: self.sim.time,
+                    last_successful_time: self.time(),
                 })?;
         let slopes = car.air_spring.slopes(&spring);
         let d_mech = MechanicalState {
@@ -57,7 +57,7 @@ impl Model {
         d_dy[Z_U] = d[VZ_U];
         d_dy[VZ_U] = d_acc.a_u;
         let mut d_a_w = 0.0;
-        let in_window = self.sim.time >= cfg.evaluation_start;
+        let in_window = self.window_open();
         if cfg.evaluate {
             // The filter is linear in its states and input: its directional derivative is the
             // filter applied to the direction.

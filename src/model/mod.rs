@@ -38,7 +38,10 @@ use std::sync::Arc;
 
 use crate::model_description::{Variables, vr};
 
-pub use config::{DEFAULT_ROAD_LENGTH, MAX_EXCITATION_STEP_PRODUCT};
+pub use config::{
+    COMMUNICATION_TOLERANCE_FRACTION, DEFAULT_ROAD_LENGTH, MAX_EXCITATION_STEP_PRODUCT,
+    MAX_SUBSTEPS_PER_CALL, MIN_SUBSTEP, MODE_STEP_PRODUCT,
+};
 pub use rhs::ExternalRoad;
 pub use state::STATES;
 
@@ -57,6 +60,10 @@ pub enum ModelError {
         message: String,
         last_successful_time: f64,
     },
+    /// A call's time arguments are not allowed (a communication point that is not the FMU's
+    /// time, a step too long for one call, a time a double cannot resolve); the message says
+    /// why and what is allowed. The model is unchanged.
+    InvalidCall(String),
     /// Called before `initialize`.
     NotInitialized,
 }
@@ -64,7 +71,7 @@ pub enum ModelError {
 impl std::fmt::Display for ModelError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            ModelError::InvalidParameters(m) => write!(f, "{m}"),
+            ModelError::InvalidParameters(m) | ModelError::InvalidCall(m) => write!(f, "{m}"),
             ModelError::Discard {
                 message,
                 last_successful_time,
@@ -111,15 +118,41 @@ impl Model {
     }
 
     /// fmi2SetupExperiment: the start time and, if defined, the stop time (sizes the road).
+    /// Whether a double resolves the substep at these times is checked at initialization,
+    /// when the substep is known.
     pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) {
         self.start_time = start_time;
         self.stop_time = stop_time;
-        self.sim.time = start_time;
+        self.sim.time = 0.0;
         self.config = None;
     }
 
+    /// The current (absolute) time, s. Internally the model runs in time since the start.
     pub fn time(&self) -> f64 {
-        self.sim.time
+        self.absolute(self.sim.time)
+    }
+
+    fn absolute(&self, elapsed: f64) -> f64 {
+        self.start_time + elapsed
+    }
+
+    /// A Discard's time, from time since the start to absolute.
+    fn absolute_error(&self, e: ModelError) -> ModelError {
+        match e {
+            ModelError::Discard {
+                message,
+                last_successful_time,
+            } => ModelError::Discard {
+                message,
+                last_successful_time: self.absolute(last_successful_time),
+            },
+            other => other,
+        }
+    }
+
+    /// The RK4 substep chosen at initialization, s.
+    pub fn substep(&self) -> Option<f64> {
+        self.config.as_ref().map(|c| c.substep)
     }
 
     pub fn is_initialized(&self) -> bool {
@@ -145,31 +178,95 @@ impl Model {
         let built = Config::build(&self.variables.parameters, self.start_time, self.stop_time)?;
         self.variables.calculated = built.calculated;
         let config = built.config;
-        let external = self.external_road(self.start_time);
-        let q0 = config.road_at(self.start_time, &external).q;
+        let external = self.external_road(0.0);
+        let q0 = config.road_at(0.0, &external).q;
         let mut y = state::State::zeros();
         y[state::Z_S] = q0;
         y[state::Z_U] = q0;
-        self.sim = Simulation::at_rest(self.start_time, y);
-        outputs::update(&config, &self.sim, &external, &mut self.variables)?;
+        self.sim = Simulation::at_rest(0.0, y);
+        outputs::update(&config, &self.sim, &external, &mut self.variables).map_err(|e| {
+            ModelError::InvalidParameters(format!("the initial state is not valid: {e}"))
+        })?;
         self.config = Some(Arc::new(config));
         Ok(built.notes)
     }
 
     /// Advances by `h` seconds from the current time in RK4 substeps.
     pub fn do_step(&mut self, h: f64) -> Result<usize, ModelError> {
-        self.do_step_to(self.sim.time + h)
+        self.do_step_at(self.time(), h)
+    }
+
+    /// fmi2DoStep(currentCommunicationPoint, communicationStepSize): `current` must be the
+    /// FMU's time to within the communication-point tolerance (absolute, a fraction
+    /// [`COMMUNICATION_TOLERANCE_FRACTION`] of the substep). Returns the number of substeps.
+    pub fn do_step_at(&mut self, current: f64, h: f64) -> Result<usize, ModelError> {
+        let cfg = self.config()?;
+        let tolerance = cfg.communication_tolerance();
+        let t = self.time();
+        if !(current.is_finite() && (current - t).abs() <= tolerance) {
+            return Err(ModelError::InvalidCall(format!(
+                "currentCommunicationPoint = {current} s does not match the FMU's time {t} s \
+                 (tolerance {tolerance:.3e} s, {COMMUNICATION_TOLERANCE_FRACTION} of the substep \
+                 {:.3e} s); steps must follow each other",
+                cfg.substep
+            )));
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return Err(ModelError::InvalidCall(format!(
+                "communicationStepSize = {h} s is invalid: it must be finite and > 0"
+            )));
+        }
+        self.do_step_to(current + h)
     }
 
     /// Advances to `t_end` (the importer's communication point, so that its clock and ours do
     /// not drift apart by rounding). Returns the number of substeps taken.
-    #[cfg(not(feature = "trivial-model"))]
     pub fn do_step_to(&mut self, t_end: f64) -> Result<usize, ModelError> {
+        let cfg = self.config()?;
+        let elapsed_end = self.elapsed_at(t_end);
+        let span = elapsed_end - self.sim.time;
+        let work = span / cfg.substep + span / crate::comfort::MTVV_BIN;
+        if work.is_nan() || work > MAX_SUBSTEPS_PER_CALL {
+            return Err(ModelError::InvalidCall(format!(
+                "a communication step of {span:e} s would take {work:.3e} RK4 substeps of {:.3e} s; \
+                 one fmi2DoStep takes at most {MAX_SUBSTEPS_PER_CALL:e} ({:.4e} s of simulated time): \
+                 split the step",
+                cfg.substep,
+                MAX_SUBSTEPS_PER_CALL * cfg.substep
+                    / (1.0 + cfg.substep / crate::comfort::MTVV_BIN)
+            )));
+        }
+        config::check_clock(cfg, t_end, "the communication point")
+            .map_err(ModelError::InvalidCall)?;
+        self.advance_to(elapsed_end)
+            .map_err(|e| self.absolute_error(e))
+    }
+
+    /// Time since the start of the absolute time `t`. Where a double cannot tell the
+    /// importer's point from a point of the 1 us lattice (e.g. 5 ms steps at a Unix-epoch start
+    /// time, resolved only to 0.24 us), the point is the lattice point: then a start time of
+    /// 1.7e9 s gives the same substeps, bit for bit, as 0.
+    fn elapsed_at(&self, t: f64) -> f64 {
+        const LATTICE: f64 = 1e-6;
+        let elapsed = t - self.start_time;
+        let clock = 2.0 * config::ulp(t).max(config::ulp(self.start_time));
+        if clock < LATTICE / 2.0 {
+            let point = (elapsed / LATTICE).round() * LATTICE;
+            if (elapsed - point).abs() <= clock + 4.0 * config::ulp(elapsed) {
+                return point;
+            }
+        }
+        elapsed
+    }
+
+    /// Integrates to `elapsed_end` s since the start and updates the outputs.
+    #[cfg(not(feature = "trivial-model"))]
+    fn advance_to(&mut self, elapsed_end: f64) -> Result<usize, ModelError> {
         let cfg = self.config.as_deref().ok_or(ModelError::NotInitialized)?;
         let external = self.external_road(self.sim.time);
         let result = self
             .sim
-            .advance(cfg, t_end, &external)
+            .advance(cfg, elapsed_end, &external)
             .and_then(|substeps| {
                 outputs::update(cfg, &self.sim, &external, &mut self.variables).map(|()| substeps)
             });
@@ -182,7 +279,7 @@ impl Model {
         result
     }
 
-    /// The external road inputs, with their derivatives, anchored at `t0`.
+    /// The external road inputs, with their derivatives, anchored at `t0` s since the start.
     fn external_road(&self, t0: f64) -> ExternalRoad {
         let [dq_in, ddq_in] = self.input_derivatives;
         let inputs = &self.variables.inputs;
@@ -245,6 +342,7 @@ impl Model {
         let external = self.external_road(self.sim.time);
         let cfg = self.config.as_deref().ok_or(ModelError::NotInitialized)?;
         outputs::update(cfg, &self.sim, &external, &mut self.variables)
+            .map_err(|e| self.absolute_error(e))
     }
 
     /// The configuration, or `NotInitialized`.

@@ -11,7 +11,7 @@ use super::rhs::ExternalRoad;
 use super::solver::Simulation;
 use super::state::{INT_AW2, INT_AW4, INT_FT2, INT_OFF, INT_Z2, VZ_S, VZ_U, Z_S, Z_U};
 
-/// Computes every output at `sim`'s time and state (from the cached end-of-substep evaluation
+/// Computes every output at `sim`'s time (since the start) and state (from the cached end-of-substep evaluation
 /// when it is still valid) into `variables.outputs`.
 pub(super) fn update(
     cfg: &Config,
@@ -50,7 +50,7 @@ pub(super) fn update(
     };
     let a_wb = mean(y[INT_AW2]).sqrt();
     let f_t_rms = mean(y[INT_FT2]).sqrt();
-    variables.outputs = Outputs {
+    let outputs = Outputs {
         z_s: y[Z_S],
         z_u: y[Z_U],
         vz_s: y[VZ_S],
@@ -66,7 +66,7 @@ pub(super) fn update(
         contact: now.acc.tyre.contact,
         q: now.road.q,
         dq: now.road.dq,
-        x: speed * (sim.time - cfg.start_time),
+        x: speed * sim.time,
         a_w: now.a_w,
         a_wb,
         DLC: f_t_rms / cfg.car.tyre.static_load,
@@ -79,5 +79,47 @@ pub(super) fn update(
         liftOffFraction: mean(y[INT_OFF]),
         evaluationTime: t_w,
     };
+    let o = &outputs;
+    let reals = [
+        ("z_s", o.z_s),
+        ("z_u", o.z_u),
+        ("vz_s", o.vz_s),
+        ("vz_u", o.vz_u),
+        ("a_s", o.a_s),
+        ("a_u", o.a_u),
+        ("z_susp", o.z_susp),
+        ("V_e", o.V_e),
+        ("p_e", o.p_e),
+        ("k_air", o.k_air),
+        ("F_air", o.F_air),
+        ("F_t", o.F_t),
+        ("q", o.q),
+        ("dq", o.dq),
+        ("x", o.x),
+        ("a_w", o.a_w),
+        ("a_wb", o.a_wb),
+        ("DLC", o.DLC),
+        ("F_t_rms", o.F_t_rms),
+        ("VDV", o.VDV),
+        ("MTVV", o.MTVV),
+        ("crestFactor", o.crestFactor),
+        ("z_susp_rms", o.z_susp_rms),
+        ("liftOffFraction", o.liftOffFraction),
+    ];
+    // One pass without branches on the hot path; the names only when something overflowed.
+    if !reals.iter().map(|(_, v)| v).sum::<f64>().is_finite()
+        && let Some((name, value)) = reals.iter().find(|(_, v)| !v.is_finite())
+    {
+        {
+            return Err(ModelError::Discard {
+                message: format!(
+                    "output {name} = {value} is not finite: the motion left the range of double \
+                     precision"
+                ),
+                last_successful_time: sim.time,
+            });
+        }
+    }
+    variables.outputs = outputs;
     Ok(())
 }

@@ -12,7 +12,7 @@ use super::state::{INT_AW2, INT_AW4, INT_FT2, INT_OFF, INT_Z2, State, VZ_S, VZ_U
 /// time derivatives (fmi2SetRealInputDerivatives), extrapolated as a Taylor polynomial.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ExternalRoad {
-    /// Start of the step the polynomial is anchored at, s.
+    /// Start of the step the polynomial is anchored at, s since the experiment's start.
     pub t0: f64,
     /// q_in and its first and second time derivatives.
     pub q: [f64; 3],
@@ -41,11 +41,12 @@ pub(super) struct Instant {
 }
 
 impl Config {
+    /// The road under the tyre at `t` s since the experiment's start.
     #[inline]
     pub fn road_at(&self, t: f64, external: &ExternalRoad) -> RoadPoint {
         match &self.road {
             RoadInput::Internal { profile, speed } => {
-                let (q, slope) = profile.sample(speed * (t - self.start_time));
+                let (q, slope) = profile.sample(speed * t);
                 RoadPoint {
                     q,
                     dq: speed * slope,

@@ -52,7 +52,8 @@ impl Model {
             "model.input_derivatives",
             Value::Reals(vec![d[0][0], d[0][1], d[1][0], d[1][1]]),
         );
-        push("sim.time", Value::Reals(vec![sim.time]));
+        push("sim.time", Value::Reals(vec![self.time()]));
+        push("sim.elapsed", Value::Reals(vec![sim.time]));
         push("sim.y", Value::Reals(sim.y.iter().copied().collect()));
         push("sim.window_time", Value::Reals(vec![sim.window_time]));
         push("sim.peak_a_w", Value::Reals(vec![sim.peak_a_w]));
@@ -85,6 +86,14 @@ impl Model {
             if !ok {
                 return Err(FormatError::Invalid(format!("{name} cannot be restored")));
             }
+            if info.base_type == BaseType::Real
+                && let Some(value) = m.variables.get_real(r)
+                && !value.is_finite()
+            {
+                return Err(FormatError::Invalid(format!(
+                    "{name} = {value} is not finite"
+                )));
+            }
             // What the importer could not have set, a state cannot carry either.
             if matches!(info.causality, Causality::Parameter | Causality::Input) {
                 let value = match info.base_type {
@@ -111,30 +120,110 @@ impl Model {
         if let [a, b, c, d] = *fields.reals("model.input_derivatives", 4)? {
             m.input_derivatives = [[a, b], [c, d]];
         }
-        if fields.boolean("model.initialized")? {
+        // Every decoded number as strictly as the call that could have set it.
+        let invalid = |message: String| Err(FormatError::Invalid(message));
+        if !m.start_time.is_finite() {
+            return invalid(format!("model.start_time = {} is not finite", m.start_time));
+        }
+        if let Some(stop) = m.stop_time
+            && !(stop.is_finite() && stop >= m.start_time)
+        {
+            return invalid(format!(
+                "model.stop_time = {stop} must be finite and >= the start time {}",
+                m.start_time
+            ));
+        }
+        if !m.input_derivatives.iter().flatten().all(|v| v.is_finite()) {
+            return invalid("model.input_derivatives are not finite".into());
+        }
+        let initialized = fields.boolean("model.initialized")?;
+        if initialized {
             let saved = m.variables.clone();
             m.initialize().map_err(|e| {
                 FormatError::Invalid(format!("the saved parameters do not initialize: {e}"))
             })?;
+            // Calculated parameters follow from the parameters; a state cannot carry others.
+            if saved.calculated != m.variables.calculated {
+                return invalid(
+                    "the calculated parameters do not follow from the saved parameters".into(),
+                );
+            }
             m.variables = saved;
         }
         let mut bins = [0.0; MTVV_BINS];
         bins.copy_from_slice(fields.reals("mtvv.bins", MTVV_BINS)?);
         let completed = u64::try_from(fields.integer("mtvv.completed")?)
             .map_err(|_| FormatError::WrongShape("mtvv.completed".into()))?;
-        m.sim = Simulation {
-            time: fields.real("sim.time")?,
-            y: State::from_column_slice(fields.reals("sim.y", STATES)?),
-            window_time: fields.real("sim.window_time")?,
-            peak_a_w: fields.real("sim.peak_a_w")?,
-            cache: None,
-            running: RunningRms::from_parts(
-                bins,
-                completed,
-                fields.real("mtvv.current")?,
-                fields.real("mtvv.maximum")?,
-            ),
+        let time = fields.real("sim.time")?;
+        // States written before time ran from the start carry the absolute time only.
+        let elapsed = if fields.0.contains_key("sim.elapsed") {
+            fields.real("sim.elapsed")?
+        } else {
+            time - m.start_time
         };
+        let tolerance = m
+            .config
+            .as_ref()
+            .map_or(0.0, |c| c.communication_tolerance())
+            .max(4.0 * super::config::ulp(time));
+        if !(time.is_finite()
+            && elapsed.is_finite()
+            && elapsed >= 0.0
+            && (m.start_time + elapsed - time).abs() <= tolerance)
+        {
+            return invalid(format!(
+                "sim.time = {time} s (sim.elapsed = {elapsed} s) is not a time of an experiment \
+                 that started at {} s",
+                m.start_time
+            ));
+        }
+        if let Some(cfg) = m.config.as_deref() {
+            super::config::check_clock(cfg, time, "sim.time").map_err(FormatError::Invalid)?;
+        }
+        let y = fields.reals("sim.y", STATES)?;
+        if !y.iter().all(|v| v.is_finite()) {
+            return invalid("sim.y: the continuous states must be finite".into());
+        }
+        let non_negative = [
+            ("sim.window_time", fields.real("sim.window_time")?),
+            ("sim.peak_a_w", fields.real("sim.peak_a_w")?),
+            ("mtvv.current", fields.real("mtvv.current")?),
+            ("mtvv.maximum", fields.real("mtvv.maximum")?),
+        ];
+        for (name, value) in non_negative.iter().chain(
+            bins.iter()
+                .map(|b| ("mtvv.bins", *b))
+                .collect::<Vec<_>>()
+                .iter(),
+        ) {
+            if !(value.is_finite() && *value >= 0.0) {
+                return invalid(format!("{name} = {value} must be finite and >= 0"));
+            }
+        }
+        let [window_time, peak_a_w, current, maximum] = non_negative.map(|(_, v)| v);
+        if window_time > elapsed + tolerance {
+            return invalid(format!(
+                "sim.window_time = {window_time} s is longer than the time since the start, {elapsed} s"
+            ));
+        }
+        m.sim = Simulation {
+            time: elapsed,
+            y: State::from_column_slice(y),
+            window_time,
+            peak_a_w,
+            cache: None,
+            running: RunningRms::from_parts(bins, completed, current, maximum),
+        };
+        if let Some(cfg) = m.config.as_deref() {
+            // The state must be inside the model's domain, as after any step.
+            let mut scratch = m.variables.clone();
+            let external = m.external_road(m.sim.time);
+            super::outputs::update(cfg, &m.sim, &external, &mut scratch).map_err(|e| {
+                FormatError::Invalid(format!(
+                    "the saved state is outside the model's domain: {e}"
+                ))
+            })?;
+        }
         Ok(m)
     }
 }

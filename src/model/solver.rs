@@ -1,5 +1,8 @@
 //! Classical fourth-order Runge-Kutta over [`Config::rhs`] with fixed substeps no longer than
-//! `maxSolverStep`. Substeps are cut at the start of the evaluation window and at the 10 ms
+//! the configuration's substep (maxSolverStep, or less where the car's fastest mode needs it,
+//! see `config::choose_substep`). Time runs from the experiment's start, so results do not
+//! depend on the start time, and times are compared with a tolerance tied to the substep.
+//! Substeps are cut at the start of the evaluation window and at the 10 ms
 //! bins of the MTVV window, so that no substep straddles either, and at the communication
 //! point. The right-hand side at the end of a substep is the next one's first stage ("first
 //! same as last").
@@ -8,13 +11,14 @@ use crate::comfort::{MTVV_BIN, RunningRms};
 use crate::physics::{AirSpringError, RoadPoint};
 
 use super::ModelError;
-use super::config::Config;
+use super::config::{Config, ulp};
 use super::rhs::{ExternalRoad, Instant};
-use super::state::{INT_AW2, State};
+use super::state::{INT_AW2, State, VZ_U, Z_S, Z_U};
 
 /// The evolving part: what an FMU state must capture.
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Simulation {
+    /// Time since the experiment's start, s.
     pub time: f64,
     pub y: State,
     pub window_time: f64,
@@ -49,7 +53,8 @@ impl Simulation {
         }
     }
 
-    /// Integrates to `t_end`; returns the number of substeps taken.
+    /// Integrates to `t_end` (s since the start); returns the number of substeps taken. A
+    /// Discard's `last_successful_time` is in time since the start, too.
     #[cfg_attr(feature = "trivial-model", allow(dead_code))]
     pub fn advance(
         &mut self,
@@ -57,7 +62,8 @@ impl Simulation {
         t_end: f64,
         external: &ExternalRoad,
     ) -> Result<usize, ModelError> {
-        let eps = 1e-12 * t_end.abs().max(1.0);
+        // Absolute, tied to the substep; never below what a double resolves at t_end.
+        let eps = (1e-9 * cfg.substep).max(8.0 * ulp(t_end));
         let mut substeps = 0;
         while t_end - self.time > eps {
             let t = self.time;
@@ -68,13 +74,13 @@ impl Simulation {
             } else {
                 cfg.evaluation_start
             };
-            let mut step = cfg.max_step.min(t_end - t);
+            let mut step = cfg.substep.min(t_end - t);
             let mut t_next = if step >= t_end - t - eps {
                 t_end
             } else {
                 t + step
             };
-            let hits_boundary = boundary <= t_next + eps;
+            let mut hits_boundary = boundary <= t_next + eps;
             if hits_boundary {
                 // A boundary within rounding of the communication point is the point itself,
                 // so the FMU's clock stays the importer's.
@@ -84,6 +90,17 @@ impl Simulation {
                     boundary
                 };
                 step = t_next - t;
+            }
+            // For a car faster than the road's node rate, substeps also end where the tyre
+            // crosses a node of the road grid: the interpolated road's curvature jumps there,
+            // and RK4 keeps its order only over a smooth right-hand side.
+            if let Some(interval) = cfg.road_node_interval {
+                let node = (((t + eps) / interval).floor() + 1.0) * interval;
+                if node < t_next - eps {
+                    t_next = node;
+                    step = t_next - t;
+                    hits_boundary = false;
+                }
             }
             let y0 = self.y;
             let discard = |e: AirSpringError| ModelError::Discard {
@@ -95,9 +112,14 @@ impl Simulation {
             let road_start = cfg.road_at(t, external);
             let road_mid = cfg.road_at(t + step / 2.0, external);
             let road_end = cfg.road_at(t_next, external);
-            let k1 = match &self.cache {
-                Some(c) if c.time == t && c.in_window == in_window && c.road == road_start => c.dy,
-                _ => cfg.rhs(road_start, &y0, in_window).map_err(discard)?.0,
+            let (k1, contact0) = match &self.cache {
+                Some(c) if c.time == t && c.in_window == in_window && c.road == road_start => {
+                    (c.dy, c.now.acc.tyre.contact)
+                }
+                _ => {
+                    let (dy, now) = cfg.rhs(road_start, &y0, in_window).map_err(discard)?;
+                    (dy, now.acc.tyre.contact)
+                }
             };
             let (k2, _) = cfg
                 .rhs(road_mid, &(y0 + k1 * (step / 2.0)), in_window)
@@ -118,8 +140,84 @@ impl Simulation {
             }
             // The new state must be inside the spring's domain too; its right-hand side is the
             // next substep's first stage.
-            let in_window_next = t_next >= cfg.evaluation_start - eps;
-            let (dy_end, now) = cfg.rhs(road_end, &y1, in_window_next).map_err(discard)?;
+            let mut in_window_next = t_next >= cfg.evaluation_start - eps;
+            let (mut dy_end, mut now) = cfg.rhs(road_end, &y1, in_window_next).map_err(discard)?;
+            let mut y1 = y1;
+            if now.acc.tyre.contact != contact0 {
+                // The wheel left or met the road inside the substep: the right-hand side has a
+                // kink there, so the substep ends at the crossing of the contact indicator
+                // F_s + F_t (Illinois regula falsi on the substep's length) and RK4 keeps its
+                // order on both sides.
+                let rk4 = |s: f64| -> Result<State, AirSpringError> {
+                    let (mid, end) = (
+                        cfg.road_at(t + s / 2.0, external),
+                        cfg.road_at(t + s, external),
+                    );
+                    let (k2, _) = cfg.rhs(mid, &(y0 + k1 * (s / 2.0)), in_window)?;
+                    let (k3, _) = cfg.rhs(mid, &(y0 + k2 * (s / 2.0)), in_window)?;
+                    let (k4, _) = cfg.rhs(end, &(y0 + k3 * s), in_window)?;
+                    Ok(y0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (s / 6.0))
+                };
+                let tyre = &cfg.car.tyre;
+                let indicator =
+                    |y: &State, r: RoadPoint| tyre.contact_indicator(r.q - y[Z_U], r.dq - y[VZ_U]);
+                let (mut lo, mut hi) = (0.0, step);
+                let (mut g_lo, mut g_hi) = (indicator(&y0, road_start), indicator(&y1, road_end));
+                let mut side = 0;
+                for _ in 0..60 {
+                    if hi - lo <= 1e-9 * step || g_hi == g_lo {
+                        break;
+                    }
+                    let mut s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
+                    if !(s > lo && s < hi) {
+                        s = 0.5 * (lo + hi);
+                    }
+                    let g = indicator(&rk4(s).map_err(discard)?, cfg.road_at(t + s, external));
+                    if (g > 0.0) == (g_lo > 0.0) {
+                        (lo, g_lo) = (s, g);
+                        if side == -1 {
+                            g_hi *= 0.5;
+                        }
+                        side = -1;
+                    } else {
+                        (hi, g_hi) = (s, g);
+                        if side == 1 {
+                            g_lo *= 0.5;
+                        }
+                        side = 1;
+                    }
+                }
+                // The first length on the new side, never a vanishing substep.
+                let s = hi.max((1e-6 * cfg.substep).min(step));
+                if s < step {
+                    step = s;
+                    t_next = t + s;
+                    hits_boundary = false;
+                    y1 = rk4(s).map_err(discard)?;
+                    in_window_next = t_next >= cfg.evaluation_start - eps;
+                    (dy_end, now) = cfg
+                        .rhs(cfg.road_at(t_next, external), &y1, in_window_next)
+                        .map_err(discard)?;
+                }
+            }
+            // The substep was chosen for the spring's stiffness near design height; a spring
+            // that stiffened beyond what it resolves would give unconverged numbers.
+            let stroke = y1[Z_S] - y1[Z_U];
+            let k_air = cfg.car.air_spring.stiffness_at(stroke, now.acc.pressure);
+            if k_air > cfg.k_air_limit {
+                return Err(ModelError::Discard {
+                    message: format!(
+                        "the air spring stiffened to k_air = {k_air:.4e} N/m at z_susp = {stroke:.6} m \
+                         (V_e = {:.4e} m3); substeps of {:.3e} s resolve the car only up to k_air = \
+                         {:.4e} N/m: the bag has nearly collapsed (bump stops are not modelled), or \
+                         maxSolverStep must be lower",
+                        cfg.car.air_spring.volume(stroke),
+                        cfg.substep,
+                        cfg.k_air_limit
+                    ),
+                    last_successful_time: t,
+                });
+            }
             self.cache = Some(Evaluation {
                 time: t_next,
                 in_window: in_window_next,

@@ -109,6 +109,305 @@ fn invalid_parameters_are_named() {
     assert!(e.contains("sample-rate limit"), "{e}");
 }
 
+/// Runs `m` for `duration` s in communication steps of `comm`.
+fn run_checked(m: &mut Model, duration: f64, comm: f64) -> Result<(), ModelError> {
+    let steps = (duration / comm).round() as usize;
+    for _ in 0..steps {
+        m.do_step(comm)?;
+    }
+    Ok(())
+}
+
+/// The statistics a study reads, and whether they agree with a reference to 0.1 %.
+fn statistics(m: &Model) -> [(&'static str, f64); 6] {
+    let o = &m.variables.outputs;
+    [
+        ("a_wb", o.a_wb),
+        ("F_t_rms", o.F_t_rms),
+        ("z_susp_rms", o.z_susp_rms),
+        ("VDV", o.VDV),
+        ("MTVV", o.MTVV),
+        ("liftOffFraction", o.liftOffFraction),
+    ]
+}
+
+/// Relative error of each statistic against the reference (lift-off fraction: absolute).
+fn errors(m: &Model, reference: &Model) -> Vec<(&'static str, f64)> {
+    statistics(m)
+        .iter()
+        .zip(statistics(reference))
+        .map(|(&(name, a), (_, b))| {
+            let e = if name == "liftOffFraction" {
+                (a - b).abs()
+            } else {
+                (a - b).abs() / b.abs().max(1e-300)
+            };
+            (name, if a == b { 0.0 } else { e })
+        })
+        .collect()
+}
+
+/// The same model with a quarter of its substep: the converged reference.
+fn reference_of(m: &Model) -> Model {
+    let mut r = m.clone();
+    let mut cfg = (**r.config.as_ref().unwrap()).clone();
+    cfg.substep /= 4.0;
+    cfg.k_air_limit = f64::INFINITY;
+    r.config = Some(std::sync::Arc::new(cfg));
+    r
+}
+
+/// What a run over `duration` gives: the chosen substep and the errors against the reference,
+/// or the error that refused or discarded it.
+type Converged = (f64, Vec<(&'static str, f64)>);
+
+fn converge(mut m: Model, duration: f64) -> Result<Converged, ModelError> {
+    m.variables.parameters.evaluationStart = duration / 5.0;
+    m.setup_experiment(0.0, Some(duration));
+    m.initialize()?;
+    let mut reference = reference_of(&m);
+    let comm = duration / 50.0;
+    run_checked(&mut m, duration, comm)?;
+    run_checked(&mut reference, duration, comm).expect("the reference runs where the model did");
+    Ok((m.substep().unwrap(), errors(&m, &reference)))
+}
+
+/// The stiff in-range parameters of issue 13: each is converged to 0.1 % against a quarter of
+/// its substep, or refused at initialization with the reason and the step it would need.
+#[test]
+fn stiff_parameters_are_converged_or_refused() {
+    type Edit = fn(&mut crate::model_description::Parameters);
+    let cases: [(&str, Edit); 7] = [
+        ("c_t = 3e6", |p| p.c_t = 3e6),
+        ("c_t = 1e7", |p| p.c_t = 1e7),
+        ("k_t = 1e10", |p| p.k_t = 1e10),
+        ("k_t = 1e10 glued", |p| {
+            p.k_t = 1e10;
+            p.tyreLiftOff = false
+        }),
+        ("c = 1e7", |p| p.c = 1e7),
+        ("m_u = 0.1", |p| p.m_u = 0.1),
+        ("p_0 = 1e8", |p| p.p_0 = 1e8),
+    ];
+    let mut failures = Vec::new();
+    for (name, edit) in cases {
+        let mut m = Model::new();
+        m.variables.parameters.roadHarmonics = 500;
+        m.variables.parameters.roadClass = crate::model_description::RoadClass::D;
+        edit(&mut m.variables.parameters);
+        match converge(m, 2.0) {
+            Ok((h, errors)) => {
+                eprintln!("{name}: substep {h:.3e} s, errors {errors:?}");
+                for (stat, e) in errors {
+                    if e > 1e-3 {
+                        failures.push(format!("{name}: {stat} is {e:.2e} off at h = {h:e}"));
+                    }
+                }
+            }
+            Err(ModelError::InvalidParameters(message)) => {
+                eprintln!("{name}: refused: {message}");
+                assert!(
+                    (message.contains("stiff parameters") && message.contains("h <="))
+                        || message.contains("chaotic"),
+                    "{message}"
+                );
+            }
+            Err(e) => panic!("{name}: {e}"),
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn unstable_equilibrium_is_refused() {
+    let mut m = Model::new();
+    m.variables.parameters.beta = -5.0;
+    let e = m.initialize().unwrap_err().to_string();
+    assert!(
+        e.contains("unstable static equilibrium") && e.contains("k_air0"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_step_that_would_run_for_ever_is_refused_before_any_work() {
+    let mut m = Model::new();
+    m.setup_experiment(0.0, None);
+    m.initialize().unwrap();
+    for h in [1e300, 1e5] {
+        match m.do_step_at(0.0, h) {
+            Err(ModelError::InvalidCall(message)) => {
+                assert!(message.contains("split the step"), "{message}")
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(m.time(), 0.0);
+    }
+    // A point that is not the FMU's time is refused; the FMU's own time works.
+    let e = m.do_step_at(0.0009, 0.001).unwrap_err().to_string();
+    assert!(e.contains("does not match the FMU's time"), "{e}");
+    m.do_step_at(0.0, 0.001).unwrap();
+    m.do_step_at(0.001 + 1e-9, 0.001).unwrap();
+}
+
+/// The same experiment at a Unix-epoch start time gives the same numbers, bit for bit; a start
+/// time where a double no longer resolves the substep is refused.
+#[test]
+fn results_do_not_depend_on_the_start_time() {
+    let run = |start: f64| {
+        let mut m = Model::new();
+        m.variables.parameters.evaluationStart = 0.5;
+        m.setup_experiment(start, Some(start + 3.0));
+        m.initialize().unwrap();
+        // As a master computes its points: start + n h.
+        for n in 0..600 {
+            let t = start + n as f64 * 0.005;
+            let next = start + (n + 1) as f64 * 0.005;
+            m.do_step_at(t, next - t).unwrap();
+        }
+        (m.variables.outputs.clone(), m.time() - start)
+    };
+    let (at_zero, elapsed_zero) = run(0.0);
+    let (at_epoch, elapsed_epoch) = run(1.7e9);
+    assert_eq!(at_zero, at_epoch);
+    assert!((elapsed_zero - 3.0).abs() < 1e-12 && (elapsed_epoch - 3.0).abs() < 1e-6);
+    let mut m = Model::new();
+    m.setup_experiment(1e15, None);
+    let e = m.initialize().unwrap_err().to_string();
+    assert!(
+        e.contains("startTime = 1e15 s cannot be represented"),
+        "{e}"
+    );
+}
+
+#[test]
+fn linear_spring_past_zero_pressure_is_a_discard() {
+    let mut m = Model::new();
+    let p = &mut m.variables.parameters;
+    p.roadSource = RoadSource::External;
+    p.tyreLiftOff = false;
+    p.airSpring = AirSpringModel::Linear;
+    p.c = 0.0;
+    m.setup_experiment(0.0, None);
+    m.initialize().unwrap();
+    // The road drops 1 m: the glued wheel follows and the linear spring extends past
+    // V_0 / (n alpha) = 0.26 m, where its pressure would be negative.
+    m.variables.inputs.q_in = -1.0;
+    let outcome = (0..200).try_for_each(|_| m.do_step(0.01).map(|_| ()));
+    match outcome {
+        Err(ModelError::Discard { message, .. }) => {
+            assert!(message.contains("absolute pressure"), "{message}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(m.variables.outputs.p_e > 0.0);
+}
+
+/// The largest in-range values give finite outputs and calculated parameters, or are refused
+/// with a reason.
+#[test]
+fn extreme_in_range_values_are_finite_or_refused() {
+    for info in VARIABLES.iter().filter(|i| {
+        i.base_type == BaseType::Real
+            && i.causality == crate::model_description::Causality::Parameter
+    }) {
+        for value in [info.min, info.max].into_iter().flatten() {
+            let mut m = Model::new();
+            m.variables.parameters.roadHarmonics = 200;
+            assert!(m.variables.restore_real(info.value_reference, value));
+            m.setup_experiment(0.0, Some(1.0));
+            match m.initialize() {
+                Err(ModelError::InvalidParameters(message)) => {
+                    assert!(!message.is_empty());
+                    continue;
+                }
+                Err(e) => panic!("{} = {value}: {e}", info.name),
+                Ok(_) => {}
+            }
+            let result = run_checked(&mut m, 0.2, 0.05);
+            assert!(
+                matches!(result, Ok(()) | Err(ModelError::Discard { .. })),
+                "{} = {value}: {result:?}",
+                info.name
+            );
+            for out in VARIABLES.iter().filter(|i| i.base_type == BaseType::Real) {
+                let v = m.variables.get_real(out.value_reference).unwrap();
+                assert!(v.is_finite(), "{} = {value}: {} = {v}", info.name, out.name);
+            }
+        }
+    }
+}
+
+mod snapshots {
+    use super::*;
+    use crate::state_format::{Fields, Value};
+
+    fn saved() -> Fields {
+        let mut m = Model::new();
+        m.variables.parameters.roadHarmonics = 200;
+        m.setup_experiment(0.0, Some(2.0));
+        m.initialize().unwrap();
+        run_checked(&mut m, 0.3, 0.01).unwrap();
+        Fields(m.state_fields().into_iter().collect())
+    }
+
+    fn edited(name: &str, value: Value) -> String {
+        let mut f = saved();
+        f.0.insert(name.into(), value);
+        match Model::from_state_fields(&f) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("{name} edited was accepted"),
+        }
+    }
+
+    #[test]
+    fn a_restored_state_continues_bit_for_bit() {
+        let f = saved();
+        let mut a = Model::from_state_fields(&f).unwrap();
+        let mut b = Model::from_state_fields(&f).unwrap();
+        run_checked(&mut a, 0.2, 0.01).unwrap();
+        run_checked(&mut b, 0.2, 0.01).unwrap();
+        assert_eq!(a.variables, b.variables);
+    }
+
+    #[test]
+    fn every_decoded_field_is_validated() {
+        let mut y = vec![0.0; STATES];
+        y[3] = f64::NAN;
+        assert!(edited("sim.y", Value::Reals(y)).contains("finite"));
+        for t in [1e300, -1e300, f64::NAN] {
+            let e = edited("sim.time", Value::Reals(vec![t]));
+            assert!(e.contains("sim.time"), "{e}");
+        }
+        let e = edited("sim.elapsed", Value::Reals(vec![-1.0]));
+        assert!(e.contains("sim.time"), "{e}");
+        let e = edited("var.m_s", Value::Reals(vec![-1.0]));
+        assert!(e.contains("m_s"), "{e}");
+        let e = edited("var.k_t", Value::Reals(vec![1e300]));
+        assert!(e.contains("k_t"), "{e}");
+        let e = edited("var.a_wb", Value::Reals(vec![f64::INFINITY]));
+        assert!(e.contains("a_wb"), "{e}");
+        let e = edited("var.k_air0", Value::Reals(vec![1.0]));
+        assert!(e.contains("calculated parameters"), "{e}");
+        let e = edited("sim.window_time", Value::Reals(vec![100.0]));
+        assert!(e.contains("window_time"), "{e}");
+        let e = edited("mtvv.maximum", Value::Reals(vec![-1.0]));
+        assert!(e.contains("mtvv.maximum"), "{e}");
+        let e = edited("model.start_time", Value::Reals(vec![f64::INFINITY]));
+        assert!(e.contains("start_time"), "{e}");
+        let e = edited(
+            "model.input_derivatives",
+            Value::Reals(vec![0.0, f64::NAN, 0.0, 0.0]),
+        );
+        assert!(e.contains("input_derivatives"), "{e}");
+        // A stroke the bag cannot take.
+        let mut y = vec![0.0; STATES];
+        y[2] = 1.0;
+        let e = edited("sim.y", Value::Reals(y));
+        assert!(e.contains("domain"), "{e}");
+    }
+}
+
 mod properties {
     use super::*;
     use crate::model_description::RoadClass;
@@ -118,43 +417,57 @@ mod properties {
         RoadClass::from_i32(i32::from(i)).unwrap_or(RoadClass::B)
     }
 
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(48))]
+    /// Log-uniform over [10^lo, 10^hi].
+    fn decades(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+        (lo..hi).prop_map(|e| 10f64.powf(e))
+    }
 
-        /// Any valid parameter set gives finite outputs, or a Discard that leaves finite
-        /// outputs behind; never a NaN.
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Across the whole declared parameter box (scale parameters log-uniform over their
+        /// declared range): initialization refuses with a reason, or every step is fmi2OK with
+        /// finite outputs and the statistics within 0.1 % of the run at a quarter of the
+        /// substep, or a step is a Discard that leaves finite outputs behind.
         #[test]
-        fn outputs_are_finite_for_any_valid_parameters(
-            m_s in 50.0..50_000.0f64, m_u in 10.0..5_000.0f64, c in 0.0..2e5f64,
-            k_t in 1e4..1e7f64, c_t in 0.0..2e4f64, p_0 in -5e4..8e6f64, v_0 in 0.002..0.2f64,
-            a_0 in 0.005..0.5f64, n in 1.0..1.4f64, beta in -0.1..0.1f64, v in 0.0..30.0f64,
-            class in 1u8..=8, lift_off in any::<bool>(), levelling in any::<bool>(), linear in any::<bool>(),
-            seed in any::<i32>(),
+        fn converged_or_refused_across_the_declared_box(
+            m_s in decades(0.0, 6.0), m_u in decades(-1.0, 5.0), c in decades(0.0, 7.0),
+            k_t in decades(3.0, 10.0), c_t in decades(0.0, 7.0), p_a in decades(4.0, 6.0),
+            p_0 in decades(3.0, 8.0), v_0 in decades(-4.0, 1.0), a_0 in decades(-3.0, 1.0),
+            alpha_ratio in 0.0..2.0f64, beta in -0.5..0.5f64, n in 1.0..1.4f64,
+            g in decades(-1.0, 2.0), v in 0.0..35.0f64, step in decades(-5.0, -3.0),
+            class in 1u8..=8, lift_off in any::<bool>(), levelling in any::<bool>(),
+            linear in any::<bool>(), seed in any::<i32>(),
         ) {
             let mut m = Model::new();
             let p = &mut m.variables.parameters;
-            (p.m_s, p.m_u, p.c, p.k_t, p.c_t, p.p_0, p.V_0, p.A_0, p.alpha, p.n, p.beta, p.v) =
-                (m_s, m_u, c, k_t, c_t, p_0, v_0, a_0, a_0, n, beta, v);
+            (p.m_s, p.m_u, p.c, p.k_t, p.c_t, p.p_a, p.p_0, p.V_0, p.A_0) =
+                (m_s, m_u, c, k_t, c_t, p_a, p_0, v_0, a_0);
+            (p.alpha, p.beta, p.n, p.g, p.v, p.maxSolverStep) =
+                ((alpha_ratio * a_0).min(10.0), beta, n, g, v, step);
             p.roadClass = road_class(class);
             p.tyreLiftOff = lift_off;
             p.levelling = levelling;
             p.airSpring = if linear { AirSpringModel::Linear } else { AirSpringModel::Nonlinear };
             p.roadSeed = seed;
             p.roadHarmonics = 200;
-            p.evaluationStart = 0.2;
-            m.setup_experiment(0.0, Some(1.0));
-            m.initialize().unwrap();
-            let mut result = Ok(0);
-            for _ in 0..20 {
-                result = m.do_step(0.05);
-                if result.is_err() {
-                    break;
+            // Long enough for many periods of the fastest mode, short enough for the stiff
+            // cases' small substeps.
+            let probe = {
+                let mut probe = m.clone();
+                probe.setup_experiment(0.0, None);
+                probe.initialize().ok().and_then(|_| probe.substep())
+            };
+            let duration = probe.map_or(1.0, |h| (2e4 * h).clamp(0.1, 1.0));
+            match converge(m, duration) {
+                Ok((h, errors)) => {
+                    for (stat, e) in errors {
+                        prop_assert!(e <= 1e-3, "{stat} is {e:.3e} off at h = {h:e}");
+                    }
                 }
-            }
-            prop_assert!(matches!(result, Ok(_) | Err(ModelError::Discard { .. })), "{result:?}");
-            for info in VARIABLES.iter().filter(|i| i.base_type == BaseType::Real) {
-                let value = m.variables.get_real(info.value_reference).unwrap();
-                prop_assert!(value.is_finite(), "{} = {value}", info.name);
+                Err(ModelError::InvalidParameters(message)) => prop_assert!(!message.is_empty()),
+                Err(ModelError::Discard { message, .. }) => prop_assert!(!message.is_empty()),
+                Err(e) => prop_assert!(false, "{e}"),
             }
         }
     }

@@ -90,6 +90,9 @@ pub enum AirSpringError {
     VolumeCollapsed { stroke: f64, volume: f64 },
     /// The effective area would be zero or negative.
     AreaVanished { stroke: f64, area: f64 },
+    /// The linear spring's pressure, the tangent of eq. 4 at design height, would be zero or
+    /// negative (absolute): the linearisation has left the range where it describes a gas.
+    PressureVanished { stroke: f64, pressure: f64 },
 }
 
 impl fmt::Display for AirSpringError {
@@ -104,6 +107,12 @@ impl fmt::Display for AirSpringError {
                 f,
                 "air-spring effective area vanished: stroke z_susp = {stroke:.6} m gives A_e = {area:.6e} m2; \
                  A_e = A_0 - beta z_susp must stay positive"
+            ),
+            AirSpringError::PressureVanished { stroke, pressure } => write!(
+                f,
+                "linear air spring: stroke z_susp = {stroke:.6} m gives an absolute pressure p_e = {pressure:.6e} Pa; \
+                 the linearised gas law p_e = (p_static + p_a)(1 - n alpha z_susp / V_0) holds only while \
+                 z_susp < V_0 / (n alpha) (use airSpring = 1 (Nonlinear) for large extensions)"
             ),
         }
     }
@@ -138,11 +147,31 @@ impl AirSpring {
                 let pressure = p_abs0 * (self.v_0 / volume).powf(self.n);
                 ((pressure - self.p_a) * area - self.static_force(), pressure)
             }
-            AirSpringKind::Linear => (
-                -self.design_height_stiffness() * z,
-                p_abs0 * (1.0 - self.n * self.alpha * z / self.v_0),
-            ),
+            AirSpringKind::Linear => {
+                let pressure = p_abs0 * (1.0 - self.n * self.alpha * z / self.v_0);
+                if pressure <= 0.0 {
+                    return Err(AirSpringError::PressureVanished {
+                        stroke: z,
+                        pressure,
+                    });
+                }
+                (-self.design_height_stiffness() * z, pressure)
+            }
         })
+    }
+
+    /// Stiffness -dF/dz at stroke `z` for absolute pressure `pressure` there (eq. 7), without
+    /// the domain checks of [`AirSpring::state_at`]: what the solver watches after each
+    /// substep. The linear spring's is `k_air0` everywhere.
+    #[inline]
+    pub fn stiffness_at(&self, z: f64, pressure: f64) -> f64 {
+        match self.kind {
+            AirSpringKind::Nonlinear => {
+                let (volume, area) = (self.volume(z), self.a_0 - self.beta * z);
+                self.n * pressure * self.alpha * area / volume + (pressure - self.p_a) * self.beta
+            }
+            AirSpringKind::Linear => self.design_height_stiffness(),
+        }
     }
 
     /// Effective volume `V_0 + alpha z` at stroke `z` (eq. 9), whether or not the bag can take
@@ -185,7 +214,7 @@ impl AirSpring {
                     pressure,
                     force,
                     dynamic_force: force - self.static_force(),
-                    stiffness: self.n * pressure * self.alpha * area / volume + gauge * self.beta,
+                    stiffness: self.stiffness_at(z, pressure),
                 }
             }
             AirSpringKind::Linear => {
@@ -303,7 +332,7 @@ mod tests {
     fn the_fast_force_is_the_full_evaluation() {
         for kind in [AirSpringKind::Nonlinear, AirSpringKind::Linear] {
             let s = paper_spring(kind, 0.03);
-            for z in [-0.2, -0.01, 0.0, 0.004, 0.3] {
+            for z in [-0.2, -0.01, 0.0, 0.004, 0.25] {
                 let full = s.evaluate(z).unwrap();
                 let (force, pressure) = s.dynamic_force(z).unwrap();
                 assert!((force - full.dynamic_force).abs() <= 1e-9 * full.force.abs());
@@ -389,6 +418,19 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn linear_spring_refuses_a_vanishing_pressure() {
+        let s = paper_spring(AirSpringKind::Linear, 0.0);
+        let z_zero = s.v_0 / (s.n * s.alpha);
+        assert!(s.evaluate(0.99 * z_zero).unwrap().pressure > 0.0);
+        let e = s.evaluate(1.01 * z_zero).unwrap_err();
+        assert!(
+            matches!(e, AirSpringError::PressureVanished { .. }),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("V_0 / (n alpha)"), "{e}");
     }
 
     #[test]

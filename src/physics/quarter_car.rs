@@ -10,7 +10,7 @@
 
 #![forbid(unsafe_code)]
 
-use nalgebra::{Matrix2, Matrix4, SymmetricEigen};
+use nalgebra::{Complex, Matrix2, Matrix4, SymmetricEigen};
 
 use super::air_spring::{AirSpring, AirSpringError, AirSpringSlopes};
 use super::tyre::{Tyre, TyreForce};
@@ -108,6 +108,26 @@ impl QuarterCar {
             k_air / m_u, c / m_u, -(k_air + k_t) / m_u, -(c + c_t) / m_u,
         );
         a
+    }
+
+    /// Eigenvalues (1/s) of [`QuarterCar::linearisation`]: the car's modes for a spring
+    /// stiffness `k_air`, with the tyre in contact or the wheel in the air.
+    pub fn modes(&self, k_air: f64, contact: bool) -> [Complex<f64>; 4] {
+        let eig = self.linearisation(k_air, contact).complex_eigenvalues();
+        [eig[0], eig[1], eig[2], eig[3]]
+    }
+
+    /// The largest modulus of the car's modes, in contact and in the air, 1/s: an explicit
+    /// integrator's step must be small against its inverse.
+    pub fn fastest_rate(&self, k_air: f64) -> f64 {
+        self.all_modes(k_air).map(|l| l.norm()).fold(0.0, f64::max)
+    }
+
+    /// The modes in contact and in the air.
+    pub fn all_modes(&self, k_air: f64) -> impl Iterator<Item = Complex<f64>> + use<'_> {
+        [true, false]
+            .into_iter()
+            .flat_map(move |contact| self.modes(k_air, contact))
     }
 
     pub fn accelerations(
@@ -212,6 +232,28 @@ mod tests {
         let tau = 2.0 * std::f64::consts::PI;
         assert!((fb - w1 / tau).abs() < 1e-9 && (fw - w2 / tau).abs() < 1e-9);
         assert!(fb > 1.0 && fb < 3.0 && fw > 5.0 && fw < 10.0, "{fb} {fw}");
+    }
+
+    #[test]
+    fn modes_are_the_natural_frequencies_when_undamped() {
+        let mut car = paper_car(AirSpringKind::Linear);
+        (car.c, car.tyre.c_t) = (0.0, 0.0);
+        let k = car.air_spring.design_height_stiffness();
+        let (fb, fw) = car.natural_frequencies();
+        let tau = 2.0 * std::f64::consts::PI;
+        let mut im: Vec<f64> = car.modes(k, true).iter().map(|l| l.im.abs()).collect();
+        im.sort_by(f64::total_cmp);
+        assert!((im[0] - tau * fb).abs() < 1e-6 * tau * fb, "{im:?}");
+        assert!((im[3] - tau * fw).abs() < 1e-6 * tau * fw, "{im:?}");
+        assert!(car.modes(k, true).iter().all(|l| l.re.abs() < 1e-6));
+        // In the air: a free rigid-body pair at 0 and the suspension's own mode.
+        let air = car.modes(k, false);
+        let w_rel = (k * (1.0 / car.m_s + 1.0 / car.m_u)).sqrt();
+        let top = air.iter().map(|l| l.norm()).fold(0.0, f64::max);
+        assert!((top - w_rel).abs() < 1e-6 * w_rel);
+        assert_eq!(car.fastest_rate(k), im[3].max(top));
+        // A negative spring stiffness makes the equilibrium unstable: a mode with Re > 0.
+        assert!(car.modes(-k, true).iter().any(|l| l.re > 0.0));
     }
 
     #[test]

@@ -66,7 +66,7 @@ def test_a_configuration_beyond_the_sample_rate_limit_is_refused(slave):
     assert "sample-rate limit" in s.log.text() and "120.0 Hz" in s.log.text()
     with pytest.raises(FMICallException):
         s.set(maxSolverStep=2e-3)  # beyond the declared maximum
-    assert "allowed [0.0000001, 0.001]" in s.log.text()
+    assert "allowed [0.000001, 0.001]" in s.log.text()
 
 
 @pytest.fixture(scope="module")

@@ -164,7 +164,7 @@ def test_bad_values_are_refused_with_the_allowed_range(slave, start):
     assert "999999 is not the value reference" in s.log.text()
     with pytest.raises(FMICallException):
         s.set(m_s=-5.0)  # below the XML minimum
-    assert "m_s = -5 kg is out of range: allowed [0, +inf]" in s.log.text()
+    assert "m_s = -5 kg is out of range: allowed [0, 1000000]" in s.log.text()
     s.set(m_s=0.0)  # inside the XML range [0, inf) but not physical: refused at initialization
     s.fmu.setupExperiment(startTime=0.0, stopTime=1.0)
     s.fmu.enterInitializationMode()
