@@ -4,9 +4,12 @@
 //! would. Nothing here calls the crate's Rust internals; from the crate only the generated
 //! variable table (value references, GUID, XML text) is used, to name the variables.
 //!
-//! Build the FMU first: `scripts/build_fmu.sh` (cargo build --release + package-fmu).
+//! The FMU under test is `$QCAR_FMU` if set (the test command passes the one it packaged);
+//! otherwise the test packages the cdylib cargo has just built for it with the crate's own
+//! `package-fmu` binary, so plain `cargo test` works on a fresh clone.
 
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
@@ -23,13 +26,36 @@ type Fmi2Error = fmi::fmi2::Fmi2Error;
 const H: f64 = 0.005;
 
 fn fmu_path() -> PathBuf {
-    match std::env::var_os("QCAR_FMU") {
-        Some(p) => PathBuf::from(p),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("target")
-            .join("fmu")
-            .join("QuarterCarAirSuspension.fmu"),
+    static PACKAGED: OnceLock<PathBuf> = OnceLock::new();
+    if let Some(p) = std::env::var_os("QCAR_FMU") {
+        return PathBuf::from(p);
     }
+    PACKAGED.get_or_init(package).clone()
+}
+
+/// Packages `<target>/<profile>/libquarter_car_air_suspension.so` (built by cargo together with
+/// this test, as the library's cdylib) into `<target>/<profile>/fmi-import-test/`.
+fn package() -> PathBuf {
+    // This test runs as <target>/<profile>/deps/fmi_import-<hash>.
+    let exe = std::env::current_exe().expect("the test executable's path");
+    let profile_dir = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("<target>/<profile>/deps");
+    let target = profile_dir.parent().expect("<target>");
+    let profile = profile_dir
+        .file_name()
+        .and_then(|p| p.to_str())
+        .expect("a UTF-8 profile name");
+    let out = profile_dir.join("fmi-import-test");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_package-fmu"))
+        .args(["--profile", profile, "--out"])
+        .arg(&out)
+        .env("CARGO_TARGET_DIR", target)
+        .status()
+        .expect("package-fmu runs");
+    assert!(status.success(), "package-fmu failed");
+    out.join("QuarterCarAirSuspension.fmu")
 }
 
 /// Unpacks the FMU into a fresh temporary directory (removed when the import is dropped).
@@ -37,8 +63,7 @@ fn import() -> Fmi2Import {
     let path = fmu_path();
     assert!(
         path.is_file(),
-        "the packaged FMU {} does not exist: run scripts/build_fmu.sh first \
-         (or set QCAR_FMU to the path of QuarterCarAirSuspension.fmu)",
+        "the FMU {} does not exist (QCAR_FMU names a missing file?)",
         path.display()
     );
     fmi::import::from_path::<Fmi2Import>(&path)

@@ -1,0 +1,116 @@
+//! What the FMI layer needs from a model: the Rust counterpart of the Reference FMUs' `model.h`.
+//!
+//! The layer (state machine, argument checks, logging, FMU states, the C ABI) is written once
+//! against [`FmuModel`]; a model is one module that implements it (the quarter car in
+//! [`super::quarter_car`]). The model knows its variables and equations and nothing of states,
+//! pointers or statuses; the layer knows the variable table (generated from the model
+//! description) and nothing of the physics.
+
+use crate::model_description::{BaseType, VariableInfo};
+use crate::state_format::{Fields, Value};
+
+use super::error::Error;
+
+/// A message the model wants logged, e.g. from its initialization.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Note {
+    /// A warning is logged with fmi2Warning in logStatusWarning, anything else as information
+    /// in logSolver.
+    pub warning: bool,
+    pub message: String,
+}
+
+/// One model behind the FMI 2.0 layer. Errors are the layer's [`Error`]: `Refused` for a bad
+/// value or call, `Discard` for a result that is not available (a step that left the model's
+/// domain), `Failed` for a state the simulation cannot continue from.
+pub trait FmuModel: Clone + Send + 'static {
+    /// All variables as the model holds them; a set call writes a copy and commits it only if
+    /// every value was accepted.
+    type Variables: Clone;
+
+    /// The GUID of the model description compiled into this binary.
+    const GUID: &'static str;
+    /// The variable table generated from the model description.
+    const VARIABLES: &'static [VariableInfo];
+    /// Model Exchange: (state, derivative) value references, in the order of the state vector.
+    const STATES: &'static [(u32, u32)];
+    /// Model Exchange: the number of event indicators.
+    const EVENT_INDICATORS: usize;
+
+    /// Position in [`Self::VARIABLES`] of the variable with this base type and reference.
+    fn variable_index(base: BaseType, value_reference: u32) -> Option<usize>;
+
+    /// A model with every variable at its start value.
+    fn new() -> Self;
+
+    fn variables(&self) -> &Self::Variables;
+    /// Commits variables written by [`Self::write`] (the layer then invalidates or refreshes).
+    fn set_variables(&mut self, variables: Self::Variables);
+    /// Writes one value into `variables` after checking it (range, enumeration items, finite);
+    /// `info` is a parameter, an input or a state the layer has allowed in the current state.
+    fn write(
+        variables: &mut Self::Variables,
+        info: &VariableInfo,
+        value: Scalar,
+    ) -> Result<(), Error>;
+    /// Reads one variable (for a continuous state or its derivative, the current value).
+    fn read(&self, info: &VariableInfo) -> Result<Scalar, Error>;
+
+    /// fmi2SetupExperiment.
+    fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<(), Error>;
+    /// Builds everything that depends on the parameters and computes the initial outputs.
+    fn initialize(&mut self) -> Result<Vec<Note>, Error>;
+    fn is_initialized(&self) -> bool;
+    /// Forgets the initialization (a parameter changed).
+    fn invalidate(&mut self);
+    fn time(&self) -> f64;
+    /// Recomputes the outputs at the current state (inputs changed).
+    fn refresh_outputs(&mut self) -> Result<(), Error>;
+
+    /// Co-Simulation: integrates from [`Self::time`] to `t_end`; returns a note for the solver
+    /// log.
+    fn do_step_to(&mut self, t_end: f64) -> Result<String, Error>;
+    /// Co-Simulation: the `order`-th time derivatives of inputs over the next step, all or none.
+    fn set_input_derivatives(
+        &mut self,
+        value_references: &[u32],
+        orders: &[i32],
+        values: &[f64],
+    ) -> Result<(), Error>;
+
+    /// The fields of an FMU state (see `state_format`).
+    fn save(&self) -> Vec<(String, Value)>;
+    /// A model from the fields of an FMU state, checked as strictly as set calls are.
+    fn restore(fields: &Fields) -> Result<Self, Error>;
+
+    /// Model Exchange: the state vector, in the order of [`Self::STATES`].
+    fn continuous_states(&self) -> &[f64];
+    /// Model Exchange: `x` has `STATES.len()` finite values (the layer checks).
+    fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), Error>;
+    fn set_time(&mut self, time: f64) -> Result<(), Error>;
+    fn derivatives(&self, out: &mut [f64]) -> Result<(), Error>;
+    fn event_indicators(&self, out: &mut [f64]) -> Result<(), Error>;
+    fn nominals(&self, out: &mut [f64]);
+    /// fmi2CompletedIntegratorStep: samples what is sampled at accepted steps.
+    fn completed_integrator_step(&mut self) -> Result<(), Error>;
+    /// fmi2NewDiscreteStates: handles the event at the current time; returns the next time
+    /// event, if any.
+    fn update_discrete_states(&mut self) -> Result<Option<f64>, Error>;
+    /// The directional derivative of `unknowns` (state derivatives, outputs) along `seed` on
+    /// `knowns` (states, inputs); the layer has checked their kinds.
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), Error>;
+}
+
+/// One value of an FMI 2.0 base type.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Scalar {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+}

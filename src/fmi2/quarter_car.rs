@@ -1,0 +1,323 @@
+//! The quarter car behind the FMI layer: [`FmuModel`] for [`crate::model::Model`].
+//!
+//! Only translation lives here (value references to the model's fields, the model's errors to
+//! the layer's); the physics and the solver stay in the model.
+
+use nalgebra::SVector;
+
+use super::error::Error;
+use super::model_api::{FmuModel, Note, Scalar};
+use crate::model::{self, Model, ModelError};
+use crate::model_description::{
+    self, BaseType, Causality, GUID, STATES, VARIABLES, VariableInfo, Variables, vr,
+};
+use crate::state_format::{Fields, Value};
+
+impl From<ModelError> for Error {
+    fn from(e: ModelError) -> Self {
+        match e {
+            ModelError::Discard { .. } => Error::Discard(e.to_string()),
+            ModelError::InvalidParameters(_) | ModelError::NotInitialized => {
+                Error::Refused(e.to_string())
+            }
+        }
+    }
+}
+
+/// Position of a continuous state in the state vector.
+fn state_index(value_reference: u32) -> Option<usize> {
+    STATES
+        .iter()
+        .position(|&(state, _)| state == value_reference)
+}
+
+/// Position of a state derivative in the state vector.
+fn derivative_index(value_reference: u32) -> Option<usize> {
+    STATES
+        .iter()
+        .position(|&(_, derivative)| derivative == value_reference)
+}
+
+impl FmuModel for Model {
+    type Variables = Variables;
+
+    const GUID: &'static str = GUID;
+    const VARIABLES: &'static [VariableInfo] = VARIABLES;
+    const STATES: &'static [(u32, u32)] = STATES;
+    const EVENT_INDICATORS: usize = 2;
+
+    fn variable_index(base: BaseType, value_reference: u32) -> Option<usize> {
+        model_description::variable_index(base, value_reference)
+    }
+
+    fn new() -> Self {
+        Model::new()
+    }
+
+    fn variables(&self) -> &Variables {
+        &self.variables
+    }
+
+    fn set_variables(&mut self, variables: Variables) {
+        self.variables = variables;
+    }
+
+    fn write(variables: &mut Variables, info: &VariableInfo, value: Scalar) -> Result<(), Error> {
+        let name = info.name;
+        let written = match value {
+            Scalar::Real(v) => {
+                if !v.is_finite() {
+                    return Err(Error::Refused(format!(
+                        "{name} = {v} is not allowed: values must be finite"
+                    )));
+                }
+                info.check_range(v).map_err(Error::Refused)?;
+                // Continuous states (initial = "exact") are start values of the state vector,
+                // applied at initialization.
+                if info.causality == Causality::Local && state_index(info.value_reference).is_some()
+                {
+                    variables.restore_real(info.value_reference, v)
+                } else {
+                    variables.set_real(info.value_reference, v)
+                }
+            }
+            Scalar::Integer(v) => {
+                if info.enumeration_items.is_none() {
+                    info.check_range(f64::from(v)).map_err(Error::Refused)?;
+                }
+                variables
+                    .set_integer(info.value_reference, v)
+                    .map_err(|()| {
+                        Error::Refused(format!(
+                            "{name} = {v} is not an item of its enumeration; allowed: {}",
+                            info.enumeration_items.unwrap_or("")
+                        ))
+                    })?
+            }
+            Scalar::Boolean(v) => variables.set_boolean(info.value_reference, v),
+        };
+        if written {
+            Ok(())
+        } else {
+            Err(Error::Refused(format!("{name} cannot be set")))
+        }
+    }
+
+    fn read(&self, info: &VariableInfo) -> Result<Scalar, Error> {
+        let r = info.value_reference;
+        let missing = || Error::Refused(format!("{} cannot be read", info.name));
+        match info.base_type {
+            BaseType::Real => {
+                // The state vector is the truth for states and their derivatives (the Wk
+                // filter and the integrals have no field the model fills).
+                if let Some(i) = state_index(r) {
+                    let x = self.continuous_states();
+                    return x.get(i).copied().map(Scalar::Real).ok_or_else(missing);
+                }
+                if info.causality == Causality::Local
+                    && let Some(i) = derivative_index(r)
+                {
+                    let dx = Model::derivatives(self)?;
+                    return dx.get(i).copied().map(Scalar::Real).ok_or_else(missing);
+                }
+                self.variables
+                    .get_real(r)
+                    .map(Scalar::Real)
+                    .ok_or_else(missing)
+            }
+            BaseType::Integer => self
+                .variables
+                .get_integer(r)
+                .map(Scalar::Integer)
+                .ok_or_else(missing),
+            BaseType::Boolean => self
+                .variables
+                .get_boolean(r)
+                .map(Scalar::Boolean)
+                .ok_or_else(missing),
+            BaseType::String => Err(missing()),
+        }
+    }
+
+    fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<(), Error> {
+        Model::setup_experiment(self, start_time, stop_time);
+        Ok(())
+    }
+
+    fn initialize(&mut self) -> Result<Vec<Note>, Error> {
+        let notes = Model::initialize(self)?;
+        // Start values the importer gave the Wk filter and the integrals.
+        let mut x = self.continuous_states().to_vec();
+        let mut changed = false;
+        for (slot, &(state, _)) in x.iter_mut().zip(STATES) {
+            let is_local = model_description::variable_index(BaseType::Real, state)
+                .and_then(|i| VARIABLES.get(i))
+                .is_some_and(|info| info.causality == Causality::Local);
+            if let (true, Some(start)) = (is_local, self.variables.get_real(state))
+                && start != *slot
+            {
+                *slot = start;
+                changed = true;
+            }
+        }
+        if changed {
+            Model::set_continuous_states(self, &x)?;
+            Model::refresh_outputs(self)?;
+        }
+        Ok(notes
+            .into_iter()
+            .map(|message| Note {
+                // The road's note that it repeats within the experiment is the one warning.
+                warning: message.contains("repeats"),
+                message,
+            })
+            .collect())
+    }
+
+    fn is_initialized(&self) -> bool {
+        Model::is_initialized(self)
+    }
+
+    fn invalidate(&mut self) {
+        Model::invalidate(self);
+    }
+
+    fn time(&self) -> f64 {
+        Model::time(self)
+    }
+
+    fn refresh_outputs(&mut self) -> Result<(), Error> {
+        Ok(Model::refresh_outputs(self)?)
+    }
+
+    fn do_step_to(&mut self, t_end: f64) -> Result<String, Error> {
+        let start = self.time();
+        match Model::do_step_to(self, t_end) {
+            Ok(substeps) => Ok(format!(
+                "t = {start} s to {t_end} s in {substeps} RK4 substeps"
+            )),
+            Err(ModelError::Discard {
+                message,
+                last_successful_time,
+            }) => Err(Error::Discard(format!(
+                "{message}; the step was cut at t = {last_successful_time} s"
+            ))),
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    fn set_input_derivatives(
+        &mut self,
+        value_references: &[u32],
+        orders: &[i32],
+        values: &[f64],
+    ) -> Result<(), Error> {
+        let saved = self.input_derivatives();
+        for ((&r, &order), &value) in value_references.iter().zip(orders).zip(values) {
+            if let Err(message) = self.set_input_derivative(r, order, value) {
+                self.restore_input_derivatives(saved);
+                return Err(Error::Refused(message));
+            }
+        }
+        Ok(())
+    }
+
+    fn save(&self) -> Vec<(String, Value)> {
+        self.state_fields()
+    }
+
+    fn restore(fields: &Fields) -> Result<Self, Error> {
+        Ok(Model::from_state_fields(fields)?)
+    }
+
+    fn continuous_states(&self) -> &[f64] {
+        Model::continuous_states(self)
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), Error> {
+        Ok(Model::set_continuous_states(self, x)?)
+    }
+
+    fn set_time(&mut self, time: f64) -> Result<(), Error> {
+        Ok(Model::set_time(self, time)?)
+    }
+
+    fn derivatives(&self, out: &mut [f64]) -> Result<(), Error> {
+        let dx = Model::derivatives(self).map_err(|e| Error::from(e).context("reduce the step"))?;
+        for (slot, value) in out.iter_mut().zip(dx.iter()) {
+            *slot = *value;
+        }
+        Ok(())
+    }
+
+    fn event_indicators(&self, out: &mut [f64]) -> Result<(), Error> {
+        let z = Model::event_indicators(self)?;
+        for (slot, value) in out.iter_mut().zip(z) {
+            *slot = value;
+        }
+        Ok(())
+    }
+
+    fn nominals(&self, out: &mut [f64]) {
+        for (slot, value) in out.iter_mut().zip(Model::nominals(self)) {
+            *slot = value;
+        }
+    }
+
+    fn completed_integrator_step(&mut self) -> Result<(), Error> {
+        Ok(self.record_peak()?)
+    }
+
+    fn update_discrete_states(&mut self) -> Result<Option<f64>, Error> {
+        // The second event indicator is the air-bag volume: zero is the collapse.
+        let [_, volume] = Model::event_indicators(self)?;
+        if volume <= 0.0 {
+            return Err(Error::Failed(format!(
+                "the air-bag volume reached {volume:.3e} m3 at t = {} s: the bag collapsed \
+                 (bump stops are not modelled); the simulation cannot continue",
+                self.time()
+            )));
+        }
+        Model::refresh_outputs(self)?;
+        self.record_peak()?;
+        Ok(self.next_time_event())
+    }
+
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), Error> {
+        let mut d_states = SVector::<f64, { model::STATES }>::zeros();
+        let mut d_inputs = [0.0; 2];
+        for (&known, &value) in knowns.iter().zip(seed) {
+            let slot = match (state_index(known), known) {
+                (Some(i), _) => d_states.get_mut(i),
+                (None, vr::q_in) => d_inputs.get_mut(0),
+                (None, vr::dq_in) => d_inputs.get_mut(1),
+                (None, _) => None,
+            };
+            match slot {
+                Some(slot) => *slot += value,
+                None => {
+                    return Err(Error::Refused(format!(
+                        "value reference {known} is neither a continuous state nor the input q_in or dq_in"
+                    )));
+                }
+            }
+        }
+        Model::refresh_outputs(self)?;
+        let derivative = Model::directional_derivative(self, &d_states, d_inputs)?;
+        for (&unknown, slot) in unknowns.iter().zip(out.iter_mut()) {
+            *slot = derivative(unknown).ok_or_else(|| {
+                Error::Refused(format!(
+                    "value reference {unknown} has no directional derivative (it is discrete, \
+                     not a function of the states and inputs, or not a Real)"
+                ))
+            })?;
+        }
+        Ok(())
+    }
+}
