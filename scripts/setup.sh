@@ -14,13 +14,14 @@ apt_install() { # package... : installs Debian packages (as root, or through sud
 
 # fmi-sys runs bindgen at build time, which loads libclang. Decide by what bindgen itself would
 # load (scripts/find_libclang.sh mirrors its search): a stock Debian machine has libclang-cpp14,
-# which is not libclang and must not count.
-if found="$(scripts/find_libclang.sh)"; then
+# which is not libclang and must not count. QCAR_SYSROOT (tests only) points the detection at a
+# fake directory tree (tests/python/test_setup.py).
+if found="$(scripts/find_libclang.sh "${QCAR_SYSROOT:-}")"; then
   [ -n "${QCAR_SETUP_VERBOSE:-}" ] && echo "setup: libclang found: $found"
 else
   echo "setup: no libclang that bindgen can load; installing libclang-dev (needed by fmi-sys)"
   apt_install libclang-dev
-  found="$(scripts/find_libclang.sh)" || { echo "setup: libclang-dev installed, but still no libclang found" >&2; exit 1; }
+  found="$(scripts/find_libclang.sh "${QCAR_SYSROOT:-}")" || { echo "setup: libclang-dev installed, but still no libclang found" >&2; exit 1; }
   echo "setup: libclang installed: $found"
 fi
 
@@ -42,4 +43,15 @@ if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
   echo "setup: installing Python requirements into .venv"
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.txt
   echo "$want" > "$stamp"
+fi
+
+# The qcar package (pyproject.toml, code in scripts/qcar) and its `qcar` command, installed in
+# editable mode so that the venv runs this checkout's code; redone when pyproject.toml changes
+# or the venv's install points at another checkout.
+qcar_stamp="$venv/.qcar-install"
+qcar_want="$root $(sha256sum pyproject.toml | cut -d' ' -f1)"
+if [ "$(cat "$qcar_stamp" 2>/dev/null || true)" != "$qcar_want" ] || [ ! -x "$venv/bin/qcar" ]; then
+  echo "setup: installing the qcar package (editable) into .venv"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$root"
+  echo "$qcar_want" > "$qcar_stamp"
 fi
