@@ -4,12 +4,15 @@ Each engine loads native libraries into the process (libcosimc, libecosc, the FM
 the tests run this file as a subprocess: a crash in an engine fails one test with its output
 instead of taking pytest down.
 
-    python engine_runner.py libcosim|ecos FMU '{"roadClass": 3, "v": 20.0}' STOP STEP
+    python engine_runner.py libcosim|ecos|fmpy FMU '{"roadClass": 3, "v": 20.0}' STOP STEP [OUTPUTS]
 
 prints {"variables": {name: type}, "values": {name: value at STOP}, "time": t_end}, where
 `variables` is every variable the engine exposes by name, and `values` holds those outputs of
 READ_BACK that it exposes, read back at STOP.
 Python types in the start values choose the FMI type: float Real, bool Boolean, int Integer.
+`fmpy` runs fmpy's simulate_fmu in the subprocess, for FMUs (such as an FMU container) whose
+logging must not meet the logger proxies earlier tests left in fmpy's process-wide state; its
+`values` are the comma-separated OUTPUTS (default READ_BACK) at STOP.
 """
 
 from __future__ import annotations
@@ -93,10 +96,24 @@ def run_ecos(fmu: str, start: dict, stop: float, step: float, names: dict) -> di
             return {"variables": seen, "values": values, "time": sim.get_time()}
 
 
+def run_fmpy(fmu: str, start: dict, stop: float, step: float, outputs: list[str]) -> dict:
+    from fmpy import simulate_fmu
+
+    result = simulate_fmu(fmu, stop_time=stop, step_size=step, start_values=start, output=outputs)
+    return {
+        "variables": {},
+        "values": {name: float(result[name][-1]) for name in outputs},
+        "time": float(result["time"][-1]),
+    }
+
+
 def main(argv: list[str]) -> int:
     engine, fmu, start_json, stop, step = argv[1:6]
     start = json.loads(start_json)
-    if engine == "libcosim":
+    if engine == "fmpy":
+        outputs = argv[6].split(",") if len(argv) > 6 else list(READ_BACK)
+        result = run_fmpy(fmu, start, float(stop), float(step), outputs)
+    elif engine == "libcosim":
         result = run_libcosim(fmu, start, float(stop), float(step))
     elif engine == "ecos":
         from fmpy import read_model_description
@@ -104,7 +121,7 @@ def main(argv: list[str]) -> int:
         names = {v.name: v.type for v in read_model_description(fmu).modelVariables}
         result = run_ecos(fmu, start, float(stop), float(step), names)
     else:
-        raise SystemExit(f"unknown engine {engine!r}: libcosim or ecos")
+        raise SystemExit(f"unknown engine {engine!r}: libcosim, ecos or fmpy")
     print("RESULT " + json.dumps(result))
     return 0
 

@@ -30,9 +30,13 @@ COMPARED = ("a_wb", "DLC", "F_t_rms", "VDV", "z_s")
 SWITCHES = ("airSpring", "roadSource", "roadClass", "comfortLevel")
 
 
-def run_engine(engine: str, fmu: Path, start: dict, stop: float = STOP, step: float = STEP) -> dict:
+def run_engine(
+    engine: str, fmu: Path, start: dict, stop: float = STOP, step: float = STEP, outputs: tuple[str, ...] = ()
+) -> dict:
+    extra = [",".join(outputs)] if outputs else []
     proc = subprocess.run(
-        [sys.executable, str(HERE / "engine_runner.py"), engine, str(fmu), json.dumps(start), str(stop), str(step)],
+        [sys.executable, str(HERE / "engine_runner.py"), engine, str(fmu), json.dumps(start), str(stop), str(step)]
+        + extra,
         check=False,
         capture_output=True,
         text=True,
@@ -146,15 +150,12 @@ def test_fmu_container_of_front_and_rear_instances_runs(fmu_path, tmp_path):
         env={**os.environ},
     )
     assert proc.returncode == 0 and (tmp_path / "TwoAxle.fmu").exists(), proc.stdout + proc.stderr
-    both = simulate_fmu(
-        str(tmp_path / "TwoAxle.fmu"),
-        stop_time=STOP,
-        output_interval=0.1,
-        output=[o[2] for o in outputs],
-    )
+    # In a subprocess: the container logs through fmpy's process-wide logger proxy, which
+    # earlier in-process tests may have pointed at callbacks that no longer exist.
+    both = run_engine("fmpy", tmp_path / "TwoAxle.fmu", {}, outputs=tuple(o[2] for o in outputs))["values"]
     for axle, seed in (("front", 1), ("rear", 2)):
         alone = run_fmpy(fmu_path, {"roadSeed": seed, "roadLength": ROAD_LENGTH})
         for name in COMPARED:
-            got = float(both[f"{axle}_{name}"][-1])
+            got = both[f"{axle}_{name}"]
             assert math.isclose(got, alone[name], rel_tol=1e-9, abs_tol=1e-12), (axle, name, got, alone[name])
-    assert both["front_a_wb"][-1] != both["rear_a_wb"][-1]
+    assert both["front_a_wb"] != both["rear_a_wb"]
