@@ -6,17 +6,11 @@ from __future__ import annotations
 
 from ctypes import byref
 
-from fmpy import calloc, free
+import fmpy
+import fmpy.fmi2
+import fmpy.logging
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Model,
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2CallbackFunctions
 
 from .errors import FMUError
 
@@ -29,12 +23,14 @@ class Logger:
 
     def __init__(self):
         self.messages: list[tuple[int, str, str]] = []
-        self._c = fmi2CallbackLoggerTYPE(self._log)
+        # fmpy's ctypes function types and C functions by module attribute: they cannot be
+        # pickled by value, and this code is (sweep workers get it from the client).
+        self._c = fmpy.fmi2.fmi2CallbackLoggerTYPE(self._log)
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = self._c
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self.callbacks))  # formats the variadic "%s" message
+        self.callbacks.allocateMemory = fmpy.fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self.callbacks.freeMemory = fmpy.fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        fmpy.logging.addLoggerProxy(byref(self.callbacks))  # formats the variadic "%s" message
 
     def _log(self, env, name, status, category, message):
         self.messages.append((status, category.decode(errors="replace"), message.decode(errors="replace")))

@@ -61,7 +61,7 @@ class Variable:
         lo = "-inf" if self.min is None else _num(self.min)
         hi = "+inf" if self.max is None else _num(self.max)
         kind = "an integer" if self.type == "Integer" else "a number"
-        unit = f" {self.unit}" if self.unit else ""
+        unit = f" {self.unit}" if self.unit not in ("", "1") else ""
         return f"{kind} in [{lo}, {hi}]{unit}"
 
 
@@ -248,7 +248,7 @@ class ModelInfo:
             if not number.is_integer():
                 raise ParameterError(f"{name} = {text} is not an integer; allowed: {var.allowed()}")
             number = int(number)
-        unit = f" {var.unit}" if var.unit else ""
+        unit = f" {var.unit}" if var.unit not in ("", "1") else ""
         if var.min is not None and number < var.min:
             raise ParameterError(
                 f"{name} = {_num(number)}{unit} is below its minimum {_num(var.min)}; allowed: {var.allowed()}"

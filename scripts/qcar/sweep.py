@@ -82,6 +82,47 @@ def run_case(fmu_bytes: bytes, case: dict, stop_time: float | None) -> dict:
     return row
 
 
+class ByValue:
+    """A function that pickles by value whatever pickler meets it: Dask pickles its task graph
+    with the standard pickler, which would name `fn` by module (qcar, absent on the workers).
+    Unpickled on a worker it is `fn` itself, rebuilt by cloudpickle."""
+
+    def __init__(self, fn):
+        import cloudpickle
+
+        self.fn = fn
+        self.payload = cloudpickle.dumps(fn)
+
+    def __call__(self, *args, **kwargs):
+        return self.fn(*args, **kwargs)
+
+    def __reduce__(self):
+        import cloudpickle
+
+        return cloudpickle.loads, (self.payload,)
+
+
+def run_code(code: bytes, fmu_bytes: bytes, case: dict, stop_time: float | None) -> dict:
+    """The task on a worker: `code` is run_case pickled by value (scattered once), loaded once
+    per worker process; this function itself uses the standard library only."""
+    import hashlib as _hashlib
+    import sys as _sys
+    import types as _types
+
+    import cloudpickle as _cloudpickle
+
+    cache = _sys.modules.get("_qcar_worker_code")
+    if cache is None:
+        cache = _types.ModuleType("_qcar_worker_code")
+        cache.functions = {}
+        _sys.modules["_qcar_worker_code"] = cache
+    digest = _hashlib.sha256(code).hexdigest()
+    fn = cache.functions.get(digest)
+    if fn is None:
+        fn = cache.functions[digest] = _cloudpickle.loads(code)
+    return fn(fmu_bytes, case, stop_time)
+
+
 def worker_probe() -> dict:
     """Runs on every worker before the cases: which of the needed packages it lacks. Uses the
     standard library only, so that it runs on any worker."""
@@ -188,10 +229,14 @@ def sweep(
     futures = []
     try:
         check_workers(client)
+        import cloudpickle
+
         fmu_data = client.scatter(Path(fmu).read_bytes(), broadcast=True)
+        code = client.scatter(cloudpickle.dumps(run_case), broadcast=True)
+        task = ByValue(run_code)
         meta = {}
         for key, case in todo:
-            future = client.submit(run_case, fmu_data, case, stop_time, pure=False)
+            future = client.submit(task, code, fmu_data, case, stop_time, pure=False)
             futures.append(future)
             meta[future.key] = (key, case)
         for future in tqdm(as_completed(futures), total=len(futures), disable=not progress, desc="cases"):
