@@ -13,7 +13,7 @@ from fmpy import extract, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 from .errors import FMUError
-from .instance import Instance, Logger, set_values  # noqa: F401 (set_values is public here)
+from .instance import Instance, set_values  # noqa: F401 (set_values is public here)
 from .model import ModelInfo
 
 #: Outputs that summarise a run (their last value is the result of the evaluation window).
@@ -91,7 +91,7 @@ class QuarterCar:
         stop = self.default_stop_time if stop_time is None else float(stop_time)
         for name in outputs or []:
             self.info.variable(name, "variable")
-        log = Logger()
+        instance = self.instance()  # our callbacks: the FMU's messages reach instance.log
         try:
             return simulate_fmu(
                 self.unzipdir,
@@ -101,10 +101,12 @@ class QuarterCar:
                 output_interval=output_interval,
                 start_values=start_values,
                 output=outputs,
-                logger=log,
+                fmu_instance=instance.fmu,
             )
         except FMICallException as e:
-            raise FMUError(e, log.problems()) from None
+            raise FMUError(e, instance.log.problems()) from None
+        finally:
+            instance.fmu.freeInstance()
 
     def summary(self, stop_time: float | None = None, **parameters) -> dict:
         """The evaluation results of one case (last values of the summary outputs), with

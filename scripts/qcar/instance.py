@@ -4,6 +4,11 @@ tests share."""
 
 from __future__ import annotations
 
+import itertools
+import sys
+import threading
+import types
+import weakref
 from ctypes import byref
 
 import fmpy
@@ -17,26 +22,57 @@ from .errors import FMUError
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
 
+def _registry() -> types.ModuleType:
+    """The process's one logger callback and the live Loggers it serves, kept in sys.modules so
+    that copies of this code pickled by value (sweep workers) share them.
+
+    fmpy's logger proxy (it formats the FMU's variadic message in C) keeps a single global
+    pointer to the Python callback it forwards to, replaced at every registration. So this
+    process registers one callback, which never dies, and routes each message by the
+    componentEnvironment pointer to the Logger of its instance. A callback per Logger would leave
+    that pointer dangling once the Logger is collected (a crash at the next FMU's log message),
+    and would send the messages of concurrent instances to the last one."""
+    registry = sys.modules.get("_qcar_fmu_loggers")
+    if registry is None:
+        registry = types.ModuleType("_qcar_fmu_loggers")
+        registry.loggers = weakref.WeakValueDictionary()
+        registry.ids = itertools.count(1)
+        registry.lock = threading.Lock()
+
+        def dispatch(env, name, status, category, message):
+            logger = registry.loggers.get(env or 0)
+            if logger is not None:
+                logger._log(status, category, message)
+            else:  # an instance of someone else's callbacks (fmpy's defaults): print as fmpy does
+                label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+                print(f"[{label.upper()}] {message.decode(errors='replace')}")
+
+        registry.callback = fmpy.fmi2.fmi2CallbackLoggerTYPE(dispatch)
+        sys.modules["_qcar_fmu_loggers"] = registry
+    return registry
+
+
 class Logger:
     """Collects (status, category, message) of the FMU's log calls; `callbacks` is the
     fmi2CallbackFunctions to instantiate with."""
 
     def __init__(self):
         self.messages: list[tuple[int, str, str]] = []
-        # fmpy's ctypes function types and C functions by module attribute: they cannot be
-        # pickled by value, and this code is (sweep workers get it from the client).
-        self._c = fmpy.fmi2.fmi2CallbackLoggerTYPE(self._log)
+        registry = _registry()
+        with registry.lock:
+            self.id = next(registry.ids)
+            registry.loggers[self.id] = self
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._c
+        self.callbacks.logger = registry.callback
+        # fmpy's C functions by module attribute: they cannot be pickled by value, and this code
+        # is (sweep workers get it from the client).
         self.callbacks.allocateMemory = fmpy.fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self.callbacks.freeMemory = fmpy.fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        self.callbacks.componentEnvironment = self.id
         fmpy.logging.addLoggerProxy(byref(self.callbacks))  # formats the variadic "%s" message
 
-    def _log(self, env, name, status, category, message):
+    def _log(self, status, category, message):
         self.messages.append((status, category.decode(errors="replace"), message.decode(errors="replace")))
-
-    def __call__(self, env, name, status, category, message):  # fmpy's `logger=` form
-        self._log(env, name, status, category, message)
 
     def text(self) -> str:
         return "\n".join(m for _, _, m in self.messages)
