@@ -349,15 +349,7 @@ impl<M: FmuModel> Instance<M> {
         if !(h.is_finite() && h > 0.0 && (current + h).is_finite()) {
             refuse!("communicationStepSize = {h} is invalid: it must be finite and > 0");
         }
-        let t = self.model.time();
-        let tolerance = 1e-9 * t.abs().max(1.0) + 1e-6 * h;
-        if !(current.is_finite() && (current - t).abs() <= tolerance) {
-            refuse!(
-                "currentCommunicationPoint = {current} does not match the FMU's time {t} \
-                 (tolerance {tolerance:e} s); steps must follow each other"
-            );
-        }
-        match self.model.do_step_to(current + h) {
+        match self.model.do_step(current, h) {
             Ok(note) => {
                 if self.is_enabled(Category::Solver) {
                     self.log(OK, Category::Solver, &format!("fmi2DoStep: {note}"));

@@ -67,9 +67,10 @@ pub trait FmuModel: Clone + Send + 'static {
     /// Recomputes the outputs at the current state (inputs changed).
     fn refresh_outputs(&mut self) -> Result<(), Error>;
 
-    /// Co-Simulation: integrates from [`Self::time`] to `t_end`; returns a note for the solver
-    /// log.
-    fn do_step_to(&mut self, t_end: f64) -> Result<String, Error>;
+    /// Co-Simulation: one communication step of `h` from `current` (which must be the
+    /// model's time within the model's tolerance; `h` is finite and > 0). Returns a note for
+    /// the solver log; a Discard message says where the step was cut.
+    fn do_step(&mut self, current: f64, h: f64) -> Result<String, Error>;
     /// Co-Simulation: the `order`-th time derivatives of inputs over the next step, all or none.
     fn set_input_derivatives(
         &mut self,

@@ -190,8 +190,16 @@ impl FmuModel for Model {
         Ok(Model::refresh_outputs(self)?)
     }
 
-    fn do_step_to(&mut self, t_end: f64) -> Result<String, Error> {
+    fn do_step(&mut self, current: f64, h: f64) -> Result<String, Error> {
         let start = self.time();
+        let tolerance = 1e-9 * start.abs().max(1.0) + 1e-6 * h;
+        if !(current.is_finite() && (current - start).abs() <= tolerance) {
+            return Err(Error::Refused(format!(
+                "currentCommunicationPoint = {current} does not match the FMU's time {start} \
+                 (tolerance {tolerance:e} s); steps must follow each other"
+            )));
+        }
+        let t_end = current + h;
         match Model::do_step_to(self, t_end) {
             Ok(substeps) => Ok(format!(
                 "t = {start} s to {t_end} s in {substeps} RK4 substeps"
