@@ -181,8 +181,18 @@ impl Model {
             super::config::check_clock(cfg, time, "sim.time").map_err(FormatError::Invalid)?;
         }
         let y = fields.reals("sim.y", STATES)?;
-        if !y.iter().all(|v| v.is_finite()) {
-            return invalid("sim.y: the continuous states must be finite".into());
+        if let Some((i, v)) = y.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            let name = crate::model_description::STATES
+                .get(i)
+                .and_then(|&(r, _)| {
+                    VARIABLES
+                        .iter()
+                        .find(|info| info.value_reference == r && info.base_type == BaseType::Real)
+                })
+                .map_or("?", |info| info.name);
+            return invalid(format!(
+                "sim.y: the continuous state {name} = {v} is not finite"
+            ));
         }
         let non_negative = [
             ("sim.window_time", fields.real("sim.window_time")?),
