@@ -1,4 +1,5 @@
-"""Rewrites the variable table at the end of README.md from the model description."""
+"""Rewrites the variable table at the end of README.md from the model description of the built
+FMU (see variables_table.py; run scripts/build_fmu.sh first)."""
 
 from pathlib import Path
 

@@ -56,75 +56,21 @@ fn require(ok: bool, message: impl FnOnce() -> String) -> Result<(), ModelError>
     }
 }
 
-/// Checks every parameter and their combinations; the message names the variable, its value
-/// and what is allowed.
+/// Checks every parameter against its range in the model source (the generated
+/// `Parameters::check_ranges`), then the rules that span several parameters; the message names
+/// the variable, its value and what is allowed.
 pub(super) fn validate(p: &Parameters) -> Result<(), ModelError> {
-    require(p.maxSolverStep >= 1e-7, || {
+    p.check_ranges().map_err(ModelError::InvalidParameters)?;
+    require(p.p_0 > -p.p_a, || {
         format!(
-            "maxSolverStep = {} s is invalid: it must be at least 1e-7 s",
-            p.maxSolverStep
-        )
-    })?;
-    let positive = [
-        ("m_s", p.m_s, "kg"),
-        ("m_u", p.m_u, "kg"),
-        ("k_t", p.k_t, "N/m"),
-        ("p_a", p.p_a, "Pa"),
-        ("V_0", p.V_0, "m3"),
-        ("A_0", p.A_0, "m2"),
-        ("g", p.g, "m/s2"),
-        ("maxSolverStep", p.maxSolverStep, "s"),
-        ("n_min", p.n_min, "1/m"),
-    ];
-    for (name, value, unit) in positive {
-        require(value.is_finite() && value > 0.0, || {
-            format!("{name} = {value} {unit} is invalid: it must be finite and > 0")
-        })?;
-    }
-    let non_negative = [
-        ("c", p.c, "N.s/m"),
-        ("c_t", p.c_t, "N.s/m"),
-        ("alpha", p.alpha, "m2"),
-        ("v", p.v, "m/s"),
-        ("roadLength", p.roadLength, "m"),
-        ("evaluationStart", p.evaluationStart, "s"),
-    ];
-    for (name, value, unit) in non_negative {
-        require(value.is_finite() && value >= 0.0, || {
-            format!("{name} = {value} {unit} is invalid: it must be finite and >= 0")
-        })?;
-    }
-    require(p.beta.is_finite(), || {
-        format!("beta = {} m is invalid: it must be finite", p.beta)
-    })?;
-    require((1.0..=1.4).contains(&p.n), || {
-        format!(
-            "n = {} is invalid: the polytropic exponent must lie in [1, 1.4]",
-            p.n
-        )
-    })?;
-    require(p.p_0.is_finite() && p.p_0 > -p.p_a, || {
-        format!(
-            "p_0 = {} Pa (gauge) is invalid: it must be finite and > -p_a = {} Pa",
+            "p_0 = {} Pa (gauge) is invalid: it must be > -p_a = {} Pa",
             p.p_0, -p.p_a
         )
     })?;
-    require(p.maxSolverStep <= 1e-3, || {
+    require(p.n_max > p.n_min, || {
         format!(
-            "maxSolverStep = {} s is invalid: the Wk weighting needs substeps of at most 1 ms",
-            p.maxSolverStep
-        )
-    })?;
-    require(p.n_max.is_finite() && p.n_max > p.n_min, || {
-        format!(
-            "n_max = {} 1/m is invalid: it must be finite and > n_min = {} 1/m",
+            "n_max = {} 1/m is invalid: it must be > n_min = {} 1/m",
             p.n_max, p.n_min
-        )
-    })?;
-    require(p.roadHarmonics >= 1, || {
-        format!(
-            "roadHarmonics = {} is invalid: it must be >= 1",
-            p.roadHarmonics
         )
     })?;
     if p.roadSource == RoadSource::Internal {

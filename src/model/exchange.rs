@@ -2,6 +2,7 @@
 //! Co-Simulation solver uses; this is its view of the states, derivatives and events.
 
 use crate::comfort::WkFilter;
+use crate::model_description::{EVENT_INDICATORS, event_indicator};
 use crate::physics::MechanicalState;
 
 use super::rhs::Instant;
@@ -71,7 +72,7 @@ impl Model {
     /// lift-off and touch-down; constant when lift-off is off), and the air-bag volume V_e
     /// (zero at collapse, which is an error). Both are the laws' own indicators
     /// ([`crate::physics::Tyre::contact_indicator`], [`crate::physics::AirSpring::volume`]).
-    pub fn event_indicators(&self) -> Result<[f64; 2], ModelError> {
+    pub fn event_indicators(&self) -> Result<[f64; EVENT_INDICATORS], ModelError> {
         let cfg = self.config()?;
         let y = &self.sim.y;
         let t = self.sim.time;
@@ -82,12 +83,13 @@ impl Model {
             z_u: y[Z_U],
             vz_u: y[VZ_U],
         };
-        Ok([
-            cfg.car
-                .tyre
-                .contact_indicator(road.q - mech.z_u, road.dq - mech.vz_u),
-            cfg.car.air_spring.volume(mech.z_s - mech.z_u),
-        ])
+        let mut indicators = [0.0; EVENT_INDICATORS];
+        indicators[event_indicator::TYRE_LOAD] = cfg
+            .car
+            .tyre
+            .contact_indicator(road.q - mech.z_u, road.dq - mech.vz_u);
+        indicators[event_indicator::BAG_VOLUME] = cfg.car.air_spring.volume(mech.z_s - mech.z_u);
+        Ok(indicators)
     }
 
     /// Physical scales of the states: mm and cm/s for the mechanics, the filter states' response

@@ -6,23 +6,16 @@ use nalgebra::SVector;
 
 use crate::comfort::WK_STATES;
 
-pub(super) const Z_S: usize = 0;
-pub(super) const VZ_S: usize = 1;
-pub(super) const Z_U: usize = 2;
-pub(super) const VZ_U: usize = 3;
+// Positions generated from the <States> of the model source.
+pub(super) use crate::model_description::state::{
+    INT_AW2, INT_AW4, INT_FT2, INT_OFF, INT_Z2, VZ_S, VZ_U, Z_S, Z_U,
+};
+use crate::model_description::state::{WK_X1, WK_X8};
 /// First of the Wk filter's states.
-pub(super) const WK: usize = 4;
-/// Integral of a_w^2 over the evaluation window.
-pub(super) const INT_AW2: usize = WK + WK_STATES;
-/// Integral of F_t^2.
-pub(super) const INT_FT2: usize = INT_AW2 + 1;
-/// Integral of z_susp^2.
-pub(super) const INT_Z2: usize = INT_AW2 + 2;
-/// Integral of a_w^4 (VDV).
-pub(super) const INT_AW4: usize = INT_AW2 + 3;
-/// Time spent off the road.
-pub(super) const INT_OFF: usize = INT_AW2 + 4;
+pub(super) const WK: usize = WK_X1;
+// The Wk filter's states are one block, as `WkFilter` expects.
+const _: () = assert!(WK_X8 + 1 - WK_X1 == WK_STATES);
 /// Length of the solver's state vector.
-pub const STATES: usize = INT_OFF + 1;
+pub const STATES: usize = crate::model_description::STATE_COUNT;
 
 pub(super) type State = SVector<f64, STATES>;

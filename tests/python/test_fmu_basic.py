@@ -164,14 +164,16 @@ def test_bad_values_are_refused_with_the_allowed_range(slave, start):
     assert "999999 is not the value reference" in s.log.text()
     with pytest.raises(FMICallException):
         s.set(m_s=-5.0)  # below the XML minimum
-    assert "m_s = -5 kg is out of range: allowed [0, +inf]" in s.log.text()
-    s.set(m_s=0.0)  # inside the XML range [0, inf) but not physical: refused at initialization
+    assert "m_s = -5 kg is out of range: allowed (0, +inf)" in s.log.text()
+    with pytest.raises(FMICallException):
+        s.set(m_s=0.0)  # the XML says min = 0, the source's range (0, inf) is open
+    s.set(p_0=-2e5)  # in range alone, but not above -p_a: refused at initialization
     s.fmu.setupExperiment(startTime=0.0, stopTime=1.0)
     s.fmu.enterInitializationMode()
     with pytest.raises(FMICallException):
         s.fmu.exitInitializationMode()
-    assert "m_s = 0 kg is invalid: it must be finite and > 0" in s.log.text()
-    s.set(m_s=start["m_s"])  # corrected, initialization succeeds
+    assert "p_0 = -200000 Pa (gauge) is invalid: it must be > -p_a" in s.log.text()
+    s.set(p_0=start["p_0"])  # corrected, initialization succeeds
     s.fmu.exitInitializationMode()
     s.step(0.01)
 

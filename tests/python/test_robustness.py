@@ -175,12 +175,11 @@ def test_communication_point_must_match(raw):
 @pytest.mark.parametrize(
     "name,value,message",
     [
-        ("m_s", 0.0, "m_s = 0 kg is invalid"),
-        ("k_t", 0.0, "k_t = 0 N/m is invalid"),
-        ("V_0", 0.0, "V_0 = 0 m3 is invalid"),
-        ("A_0", 0.0, "A_0 = 0 m2 is invalid"),
+        # Rules that span several parameters; single-parameter ranges are refused when set.
         ("p_0", -2e5, "p_0 = -200000 Pa (gauge) is invalid"),
         ("n_max", 0.005, "n_max = 0.005 1/m is invalid"),
+        ("n_min", 3.0, "n_max = 2.83 1/m is invalid"),
+        ("v", 40.0, "sample-rate limit"),
     ],
 )
 def test_out_of_range_parameters_are_refused_at_initialization(raw, name, value, message):
@@ -199,6 +198,10 @@ def test_out_of_range_parameters_are_refused_at_initialization(raw, name, value,
         ("n", 0.9),
         ("v", -1.0),
         ("m_s", -1.0),
+        ("m_s", 0.0),  # the range is open: (0, inf)
+        ("k_t", 0.0),
+        ("V_0", 0.0),
+        ("A_0", 0.0),
         ("q_in", float("nan")),
         ("maxSolverStep", float("inf")),
         ("maxSolverStep", 0.0),
