@@ -44,7 +44,7 @@ impl FmuModel for Model {
     const GUID: &'static str = GUID;
     const VARIABLES: &'static [VariableInfo] = VARIABLES;
     const STATES: &'static [(u32, u32)] = STATES;
-    const EVENT_INDICATORS: usize = 2;
+    const EVENT_INDICATORS: usize = model_description::EVENT_INDICATORS;
 
     fn variable_index(base: BaseType, value_reference: u32) -> Option<usize> {
         model_description::variable_index(base, value_reference)
