@@ -102,7 +102,7 @@ fn invalid_parameters_are_named() {
     let mut m = Model::new();
     m.variables.parameters.m_s = -1.0;
     let e = m.initialize().unwrap_err().to_string();
-    assert!(e.contains("m_s") && e.contains("> 0"), "{e}");
+    assert!(e.contains("m_s") && e.contains("allowed (0, 1000000]"), "{e}");
     let mut m = Model::new();
     m.variables.parameters.v = 40.0;
     let e = m.initialize().unwrap_err().to_string();
@@ -311,7 +311,14 @@ fn extreme_in_range_values_are_finite_or_refused() {
         i.base_type == BaseType::Real
             && i.causality == crate::model_description::Causality::Parameter
     }) {
-        for value in [info.min, info.max].into_iter().flatten() {
+        let included = |b: std::ops::Bound<f64>| match b {
+            std::ops::Bound::Included(v) => Some(v),
+            _ => None,
+        };
+        for value in [included(info.min), included(info.max)]
+            .into_iter()
+            .flatten()
+        {
             let mut m = Model::new();
             m.variables.parameters.roadHarmonics = 200;
             assert!(m.variables.restore_real(info.value_reference, value));
