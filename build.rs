@@ -16,6 +16,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
+// FMI 3.0 model description from the generated FMI 2.0 one (see that file).
+mod build_fmi3;
+
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::reader::Reader;
 
@@ -684,6 +687,7 @@ fn generate(p: &Parsed, final_xml: &str, guid: &str) -> String {
 fn main() {
     println!("cargo:rerun-if-changed={SOURCE}");
     println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=build_fmi3.rs");
     let source =
         std::fs::read_to_string(SOURCE).expect("cannot read modelDescription/modelDescription.xml");
     assert!(
@@ -700,4 +704,7 @@ fn main() {
     let code = generate(&parsed, &final_xml, &guid);
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
     std::fs::write(out.join("model_description.rs"), code).expect("cannot write generated code");
+    let (_, fmi3_code) = build_fmi3::generate(&final_xml);
+    std::fs::write(out.join("fmi3_model_description.rs"), fmi3_code)
+        .expect("cannot write generated FMI 3.0 code");
 }

@@ -9,6 +9,7 @@
 
 pub mod comfort;
 pub mod fmi2;
+pub mod fmi3;
 pub mod model;
 pub mod model_description;
 pub mod physics;

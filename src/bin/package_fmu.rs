@@ -1,5 +1,6 @@
 //! Packs the built cdylib and the generated model description into
-//! `target/fmu/QuarterCarAirSuspension.fmu` (FMI 2.0 archive layout).
+//! `target/fmu/QuarterCarAirSuspension.fmu` (FMI 2.0 archive layout) and the FMI 3.0 archive
+//! `target/fmu/fmi3/QuarterCarAirSuspension.fmu` (same binary, FMI 3.0 model description).
 //!
 //! Usage: `package-fmu [--profile release|debug] [--out DIR]`. Run after `cargo build`; the
 //! README's build command does both. The model description comes from the library itself
@@ -9,6 +10,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use quarter_car_air_suspension::fmi3::model_description::FMI3_MODEL_DESCRIPTION_XML;
 use quarter_car_air_suspension::model_description::{MODEL_DESCRIPTION_XML, MODEL_IDENTIFIER};
 use zip::write::SimpleFileOptions;
 
@@ -53,7 +55,30 @@ fn run() -> Result<PathBuf, String> {
     std::fs::create_dir_all(&out_dir)
         .map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
     let fmu_path = out_dir.join(format!("{MODEL_IDENTIFIER}.fmu"));
-    let file = std::fs::File::create(&fmu_path)
+    write_archive(&fmu_path, MODEL_DESCRIPTION_XML, "linux64", &binary)?;
+    // FMI 3.0 (same binary, which exports both fmi2* and fmi3*; FMI 3.0 platform tuple).
+    let fmi3_dir = out_dir.join("fmi3");
+    std::fs::create_dir_all(&fmi3_dir)
+        .map_err(|e| format!("cannot create {}: {e}", fmi3_dir.display()))?;
+    let fmi3_path = fmi3_dir.join(format!("{MODEL_IDENTIFIER}.fmu"));
+    write_archive(
+        &fmi3_path,
+        FMI3_MODEL_DESCRIPTION_XML,
+        "x86_64-linux",
+        &binary,
+    )?;
+    println!("{}", fmi3_path.display());
+    Ok(fmu_path)
+}
+
+/// One archive: the model description, the binary under `binaries/PLATFORM/`, documentation.
+fn write_archive(
+    fmu_path: &std::path::Path,
+    model_description: &str,
+    platform: &str,
+    binary: &[u8],
+) -> Result<(), String> {
+    let file = std::fs::File::create(fmu_path)
         .map_err(|e| format!("cannot create {}: {e}", fmu_path.display()))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
@@ -62,15 +87,18 @@ fn run() -> Result<PathBuf, String> {
             .map_err(|e| format!("zip {name}: {e}"))?;
         zip.write_all(data).map_err(|e| format!("zip {name}: {e}"))
     };
-    add("modelDescription.xml", MODEL_DESCRIPTION_XML.as_bytes())?;
-    add(&format!("binaries/linux64/{MODEL_IDENTIFIER}.so"), &binary)?;
+    add("modelDescription.xml", model_description.as_bytes())?;
+    add(
+        &format!("binaries/{platform}/{MODEL_IDENTIFIER}.so"),
+        binary,
+    )?;
     add("documentation/index.html", documentation().as_bytes())?;
     add(
         "resources/README.txt",
         b"This FMU needs no resource files; the road is generated at initialization.\n",
     )?;
     zip.finish().map_err(|e| format!("zip: {e}"))?;
-    Ok(fmu_path)
+    Ok(())
 }
 
 fn documentation() -> String {
