@@ -8,7 +8,11 @@
 //! - the event indicators as variables (`tyreLoad`, `bagVolume`: FMI 3.0
 //!   `ModelStructure/EventIndicator` names a variable, FMI 2.0 only counts them);
 //! - the switches as `EnumerationType`s with their items (from the `Switch` annotations);
-//! - display units (bar, km/h, mm, kN, ...), which FMI 2.0 importers mostly ignore.
+//! - display units (bar, km/h, mm, kN, ...), which FMI 2.0 importers mostly ignore;
+//! - units through `Float64Type` definitions (`declaredType`), the form all FMI 3.0 importers
+//!   read.
+//!
+//! The qcar switch annotations are not carried over: the EnumerationTypes name the items.
 //!
 //! The FMI 3.0-only variables take value references that the build refuses to see in the
 //! FMI 2.0 table, so the two interfaces can never disagree on a reference.
@@ -119,7 +123,6 @@ struct Fmi2 {
     units: Vec<(Attrs, Vec<(String, Attrs)>)>,
     categories: Vec<BTreeMap<String, String>>,
     experiment: Option<BTreeMap<String, String>>,
-    vendor_annotations: Option<String>,
     switches: Vec<Switch>,
     variables: Vec<Var>,
     outputs: Vec<Unknown>,
@@ -129,12 +132,6 @@ struct Fmi2 {
 
 fn parse(xml: &str) -> Fmi2 {
     let mut md = Fmi2::default();
-    if let (Some(a), Some(b)) = (
-        xml.find("<VendorAnnotations>"),
-        xml.find("</VendorAnnotations>"),
-    ) {
-        md.vendor_annotations = Some(xml[a..b + "</VendorAnnotations>".len()].to_string());
-    }
     let mut reader = Reader::from_str(xml);
     reader.config_mut().trim_text(true);
     let mut section = String::new();
@@ -334,8 +331,52 @@ pub fn generate(fmi2_xml: &str) -> (String, String) {
         x.push_str("</Unit>\n");
     }
     x.push_str("  </UnitDefinitions>\n\n");
-    if !md.switches.is_empty() {
-        x.push_str("  <TypeDefinitions>\n");
+    // Units go through Float64Type definitions (declaredType), the form every FMI 3.0
+    // importer reads (the fmi crate's schema, for one, has no unit attribute on variables).
+    let display_of = |name: &str| {
+        VARIABLE_DISPLAY_UNITS
+            .iter()
+            .find(|d| d.0 == name)
+            .map(|d| d.1)
+    };
+    let float_type = |v: &Var| -> Option<(String, String, Option<&str>)> {
+        let unit = v.type_attrs.get("unit")?;
+        let display = display_of(&v.attrs["name"]);
+        let name = match display {
+            Some(d) => format!("{unit} ({d})"),
+            None => unit.clone(),
+        };
+        Some((name, unit.clone(), display))
+    };
+    let mut float_types: Vec<(String, String, Option<&str>)> = Vec::new();
+    for v in md.variables.iter().filter(|v| v.type_name == "Real") {
+        if let Some(t) = float_type(v)
+            && !float_types.iter().any(|f| f.0 == t.0)
+        {
+            float_types.push(t);
+        }
+    }
+    // time and the event indicators are FMI 3.0-only variables with plain SI units.
+    for unit in std::iter::once("s").chain(EVENT_INDICATORS.iter().map(|e| e.2)) {
+        if !float_types.iter().any(|f| f.0 == unit) {
+            float_types.push((unit.into(), unit.into(), None));
+        }
+    }
+    x.push_str("  <TypeDefinitions>\n");
+    for (name, unit, display) in &float_types {
+        write!(
+            x,
+            "    <Float64Type name=\"{}\" unit=\"{}\"",
+            esc(name),
+            esc(unit)
+        )
+        .unwrap();
+        if let Some(d) = display {
+            write!(x, " displayUnit=\"{}\"", esc(d)).unwrap();
+        }
+        x.push_str("/>\n");
+    }
+    {
         for s in &md.switches {
             writeln!(
                 x,
@@ -356,8 +397,8 @@ pub fn generate(fmi2_xml: &str) -> (String, String) {
             }
             x.push_str("    </EnumerationType>\n");
         }
-        x.push_str("  </TypeDefinitions>\n\n");
     }
+    x.push_str("  </TypeDefinitions>\n\n");
     if !md.categories.is_empty() {
         x.push_str("  <LogCategories>\n");
         for c in &md.categories {
@@ -381,7 +422,7 @@ pub fn generate(fmi2_xml: &str) -> (String, String) {
     x.push_str("  <ModelVariables>\n");
     writeln!(
         x,
-        "    <Float64 name=\"time\" valueReference=\"{TIME_VR}\" causality=\"independent\" variability=\"continuous\" description=\"Simulation time\" unit=\"s\"/>"
+        "    <Float64 name=\"time\" valueReference=\"{TIME_VR}\" causality=\"independent\" variability=\"continuous\" description=\"Simulation time\" declaredType=\"s\"/>"
     )
     .unwrap();
     let mut enumerations = Vec::new();
@@ -413,16 +454,10 @@ pub fn generate(fmi2_xml: &str) -> (String, String) {
         }
         if let Some(s) = switch {
             write!(x, " declaredType=\"{}\"", esc(&s.type_name)).unwrap();
+        } else if let Some((type_name, _, _)) = float_type(v).filter(|_| tag == "Float64") {
+            write!(x, " declaredType=\"{}\"", esc(&type_name)).unwrap();
         }
         let t = &v.type_attrs;
-        for k in ["quantity", "unit"] {
-            if let Some(val) = t.get(k) {
-                write!(x, " {k}=\"{}\"", esc(val)).unwrap();
-            }
-        }
-        if let Some((_, display)) = VARIABLE_DISPLAY_UNITS.iter().find(|d| d.0 == name) {
-            write!(x, " displayUnit=\"{display}\"").unwrap();
-        }
         for k in ["min", "max", "nominal", "start"] {
             if let Some(val) = t.get(k) {
                 write!(x, " {k}=\"{}\"", esc(val)).unwrap();
@@ -441,7 +476,7 @@ pub fn generate(fmi2_xml: &str) -> (String, String) {
     for (name, r, unit, description) in EVENT_INDICATORS {
         writeln!(
             x,
-            "    <Float64 name=\"{name}\" valueReference=\"{r}\" causality=\"local\" variability=\"continuous\" initial=\"calculated\" description=\"{}\" unit=\"{unit}\"/>",
+            "    <Float64 name=\"{name}\" valueReference=\"{r}\" causality=\"local\" variability=\"continuous\" initial=\"calculated\" description=\"{}\" declaredType=\"{unit}\"/>",
             esc(description)
         )
         .unwrap();
@@ -466,15 +501,8 @@ pub fn generate(fmi2_xml: &str) -> (String, String) {
         writeln!(x, "    <EventIndicator valueReference=\"{r}\"/>").unwrap();
     }
     x.push_str("  </ModelStructure>\n\n");
-    // FMI 3.0 replaces VendorAnnotations/Tool by Annotations/Annotation at the end.
-    if let Some(v) = &md.vendor_annotations {
-        let v = v
-            .replace("<VendorAnnotations>", "<Annotations>")
-            .replace("</VendorAnnotations>", "</Annotations>")
-            .replace("<Tool name=", "<Annotation type=")
-            .replace("</Tool>", "</Annotation>");
-        writeln!(x, "  {v}\n").unwrap();
-    }
+    // The switch annotations of the FMI 2.0 description are not carried over: in FMI 3.0 the
+    // item names are in the EnumerationTypes.
     x.push_str("</fmiModelDescription>\n");
 
     let mut rust = String::new();
