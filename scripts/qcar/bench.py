@@ -33,8 +33,12 @@ def rss_bytes() -> int:
     return 0
 
 
-def main(fmu: Path, trivial_fmu: Path, repeat: int = 3) -> int:
-    """`qcar bench`: prints the measurements."""
+def main(fmu: Path, trivial_fmu: Path, repeat: int = 3, sweeps_only: bool = False) -> int:
+    """`qcar bench`: prints the measurements (`--sweeps`: only the cluster scaling)."""
+    if sweeps_only:
+        print_scaling(sweep_scaling(fmu))
+        print(f"machine: {os.cpu_count()} cores")
+        return 0
     with QuarterCar(fmu) as car, QuarterCar(trivial_fmu) as trivial:
 
         def fmpy_run(c):
@@ -80,5 +84,112 @@ def main(fmu: Path, trivial_fmu: Path, repeat: int = 3) -> int:
         )
         dask = time.perf_counter() - t
         print(f"paper study on a Dask LocalCluster (2 workers, incl. cluster start-up): {dask:.2f} s")
+    print_scaling(sweep_scaling(fmu))
     print(f"machine: {os.cpu_count()} cores")
     return 0
+
+
+def start_cluster(nworkers: int, where: Path):
+    """A scheduler and `dask worker --nworkers N` on 127.0.0.1 as separate processes (as on a
+    cluster); returns (address, processes)."""
+    import json
+    import subprocess
+    import sys
+
+    file = where / f"scheduler-{nworkers}.json"
+    common = dict(cwd=where, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    scheduler = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0"]
+        + ["--no-dashboard", "--scheduler-file", str(file)],
+        **common,
+    )
+    deadline = time.monotonic() + 60
+    while not (file.exists() and file.read_text().strip()):
+        if time.monotonic() > deadline or scheduler.poll() is not None:
+            raise RuntimeError("the Dask scheduler did not start")
+        time.sleep(0.1)
+    time.sleep(0.2)
+    address = json.loads(file.read_text())["address"]
+    workers = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers", str(nworkers)]
+        + ["--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(where / "w")],
+        **common,
+    )
+    return address, [workers, scheduler]
+
+
+def stop_cluster(processes):
+    import signal
+    import subprocess
+
+    for p in processes:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGTERM)
+    for p in processes:
+        try:
+            p.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+
+
+def sweep_scaling(fmu: Path, worker_counts=(1, 2), counts=(10, 50), stop_times=(1.0, 100.0)) -> list[dict]:
+    """Throughput of `qcar sweep` on a real cluster (a scheduler and worker processes on this
+    machine, started as on a cluster) against the number of worker processes, for short and
+    long cases, beside the same cases run sequentially in this process.
+
+    Each configuration runs two sweeps of different sizes: the difference gives the time per
+    case without the fixed start (connect, worker check, FMU scatter), which is the rest. The
+    overhead per case is the time per case and worker beyond the sequential time per case."""
+    from distributed import Client
+
+    results = []
+    with QuarterCar(fmu) as car:
+        sequential = {}
+        for stop in stop_times:
+            car.summary(stop_time=stop)  # warm
+            t = time.perf_counter()
+            for seed in range(1, counts[-1] + 1):
+                car.summary(stop_time=stop, roadSeed=seed)
+            sequential[stop] = (time.perf_counter() - t) / counts[-1]
+    with tempfile.TemporaryDirectory() as d:
+        for n in worker_counts:
+            address, processes = start_cluster(n, Path(d))
+            try:
+                with Client(address, timeout=60) as client:
+                    client.wait_for_workers(n, timeout=60)
+                for stop in stop_times:
+                    walls = []
+                    for count in counts:
+                        table = Path(d) / f"scaling-{n}-{stop}-{count}.csv"
+                        grid = {"roadSeed": list(range(1, count + 1))}
+                        t = time.perf_counter()
+                        r = sweep(fmu, grid, table, scheduler=address, stop_time=stop, progress=False)
+                        walls.append(time.perf_counter() - t)
+                        assert r["ran"] == count and not r["failed"], r
+                    per_case = (walls[1] - walls[0]) / (counts[1] - counts[0])
+                    results.append(
+                        {
+                            "workers": n,
+                            "stop_time": stop,
+                            "cases": counts[1],
+                            "wall_s": walls[1],
+                            "fixed_s": walls[1] - counts[1] * per_case,
+                            "cases_per_s": 1 / per_case,
+                            "sequential_cases_per_s": 1 / sequential[stop],
+                            "overhead_ms_per_case": (per_case * n - sequential[stop]) * 1e3,
+                        }
+                    )
+            finally:
+                stop_cluster(processes)
+    return results
+
+
+def print_scaling(results: list[dict]):
+    print("qcar sweep on a real Dask cluster (scheduler + N worker processes on this machine):")
+    head = ("workers", "case [s]", "cases", "wall [s]", "start [s]", "cases/s", "sequential", "overhead/case")
+    print("  " + " ".join(f"{h:>10s}" for h in head))
+    for r in results:
+        print(
+            f"  {r['workers']:10d} {r['stop_time']:10g} {r['cases']:10d} {r['wall_s']:10.2f} {r['fixed_s']:10.2f}"
+            f" {r['cases_per_s']:10.1f} {r['sequential_cases_per_s']:10.1f} {r['overhead_ms_per_case']:10.1f} ms"
+        )

@@ -148,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = command("bench", "fmpy against a trivial FMU, memory per instance, the study sequential and on Dask")
     s.add_argument("--trivial", type=Path, default=Path("target/trivial/fmu/QuarterCarAirSuspension.fmu"))
     s.add_argument("--repeat", type=positive_int, default=3)
+    s.add_argument("--sweeps", action="store_true", help="only sweeps on a real cluster: cases/s against 1, 2 workers")
     return p
 
 
@@ -391,4 +392,4 @@ def cmd_convergence(a, fmu) -> int:
 def cmd_bench(a, fmu) -> int:
     from . import bench
 
-    return bench.main(fmu, a.trivial, a.repeat)
+    return bench.main(fmu, a.trivial, a.repeat, sweeps_only=a.sweeps)
