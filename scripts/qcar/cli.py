@@ -201,10 +201,14 @@ def cmd_info(a, fmu) -> int:
             continue
         if v.items:
             rng = ", ".join(f"{n}={i}" for n, i in v.items.items())
+            if len(rng) > 40:  # the description lists them all
+                (first, one), *_, (final, last) = v.items.items()
+                rng = f"{first}={one} ... {final}={last}"
             start = v.item_name(v.start) if v.start is not None else ""
         else:
-            lo = "" if v.min is None else f"{v.min:g}"
-            hi = "" if v.max is None else f"{v.max:g}"
+            number = (lambda x: str(int(x))) if v.type == "Integer" else (lambda x: f"{x:g}")
+            lo = "" if v.min is None else number(v.min)
+            hi = "" if v.max is None else number(v.max)
             rng = f"[{lo or '-inf'}, {hi or '+inf'}]" if v.type in ("Real", "Integer") else ""
             start = (
                 ""

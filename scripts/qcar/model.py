@@ -58,8 +58,9 @@ class Variable:
             return ", ".join(f"{n} ({v})" for n, v in self.items.items())
         if self.type == "Boolean":
             return "true or false"
-        lo = "-inf" if self.min is None else _num(self.min)
-        hi = "+inf" if self.max is None else _num(self.max)
+        as_text = (lambda x: str(int(x))) if self.type == "Integer" else _num
+        lo = "-inf" if self.min is None else as_text(self.min)
+        hi = "+inf" if self.max is None else as_text(self.max)
         kind = "an integer" if self.type == "Integer" else "a number"
         unit = f" {self.unit}" if self.unit not in ("", "1") else ""
         return f"{kind} in [{lo}, {hi}]{unit}"

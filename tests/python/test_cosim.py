@@ -258,7 +258,8 @@ def test_two_axle_composition(fmu_path):
     front, rear = r["summary"]["front"], r["summary"]["rear"]
     assert rel(front["a_wb"], rear["a_wb"]) < 0.15 and rel(front["DLC"], rear["DLC"]) < 0.15
     # The NumPy road has the ISO 8608 class B variance.
-    assert rel(r["road"].rms(), np.sqrt(64e-6 * 0.01 * (1 / 0.011 - 1 / 2.83))) < 1e-6
+    n_min, n_max = car.info["n_min"].start, car.info["n_max"].start
+    assert rel(r["road"].rms(), np.sqrt(64e-6 * 0.01 * (1 / n_min - 1 / n_max))) < 1e-6
 
 
 def test_default_substep_is_converged_against_a_16_times_finer_one(simulate):

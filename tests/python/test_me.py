@@ -138,7 +138,7 @@ def test_linear_theory_through_model_exchange(simulate_me, start):
 
 
 @pytest.mark.parametrize("spring", [1, 2])
-def test_directional_derivatives_match_central_differences(md, unzipdir, spring):
+def test_directional_derivatives_match_central_differences(md, unzipdir, start, spring):
     m = Model(md, unzipdir, airSpring=spring, roadSource=2, evaluationStart=0.0)
     rng = np.random.default_rng(spring)
     x0 = np.zeros(m.n)
@@ -166,22 +166,23 @@ def test_directional_derivatives_match_central_differences(md, unzipdir, spring)
     # With respect to the inputs: dF_t/dq_in = k_t, dF_t/d(dq_in) = c_t (tyre on the road).
     m.derivatives(x0)
     f_t = m.vars["F_t"].valueReference
-    assert m.fmu.getDirectionalDerivative([f_t], [q_in], [1.0])[0] == pytest.approx(1.7933e6, rel=1e-12)
-    assert m.fmu.getDirectionalDerivative([f_t], [dq_in], [1.0])[0] == pytest.approx(2414.0, rel=1e-12)
+    k_t, c_t = start["k_t"], start["c_t"]
+    assert m.fmu.getDirectionalDerivative([f_t], [q_in], [1.0])[0] == pytest.approx(k_t, rel=1e-12)
+    assert m.fmu.getDirectionalDerivative([f_t], [dq_in], [1.0])[0] == pytest.approx(c_t, rel=1e-12)
     with pytest.raises(FMICallException):
         m.fmu.getDirectionalDerivative([m.vars["MTVV"].valueReference], [q_in], [1.0])
     m.fmu.terminate()
     m.fmu.freeInstance()
 
 
-def test_directional_derivative_in_co_simulation(slave):
+def test_directional_derivative_in_co_simulation(slave, start):
     s = slave().start(stop_time=1.0, roadSource=2)
     s.step(0.01)
     vrs = s.vars
     d = s.fmu.getDirectionalDerivative(
         [vrs["F_t"].valueReference, vrs["q"].valueReference], [vrs["q_in"].valueReference], [1.0]
     )
-    assert d == pytest.approx([1.7933e6, 1.0], rel=1e-12)
+    assert d == pytest.approx([start["k_t"], 1.0], rel=1e-12)
 
 
 def test_declared_dependencies_cover_the_jacobian(md, unzipdir):

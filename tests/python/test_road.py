@@ -28,11 +28,11 @@ def road(simulate):
     return r
 
 
-def test_class_values_come_from_the_iso8608_table(simulate):
+def test_class_values_come_from_the_iso8608_table(simulate, start):
     table = gd_n0_table()
     for i, cls in enumerate("ABCDEFGH"):
         r = simulate(stop_time=0.01, output_interval=0.01, outputs=["roadRmsTheory"], roadClass=i + 1)
-        sigma2 = table[cls] * N0**2 * (1 / 0.011 - 1 / 2.83)
+        sigma2 = table[cls] * N0**2 * (1 / start["n_min"] - 1 / start["n_max"])
         assert rel(last(r, "roadRmsTheory"), np.sqrt(sigma2)) < 1e-9, cls
 
 
@@ -44,7 +44,7 @@ def third_octave_bands(n_lo, n_hi):
             yield fc, lo, hi
 
 
-def test_profile_psd_matches_gd_in_every_third_octave_band(simulate):
+def test_profile_psd_matches_gd_in_every_third_octave_band(simulate, start):
     """Welch with one boxcar segment over exactly one period of the road: the estimate is then
     free of leakage and of segment-averaging noise, so it shows the profile's own spectrum."""
     probe = simulate(stop_time=0.01, output_interval=0.01, outputs=["roadPeriod"], v=V)
@@ -58,7 +58,7 @@ def test_profile_psd_matches_gd_in_every_third_octave_band(simulate):
     dn = n[1] - n[0]
     gd0 = gd_n0_table()["B"]
     checked = 0
-    for fc, lo, hi in third_octave_bands(0.011, 2.83):
+    for fc, lo, hi in third_octave_bands(start["n_min"], start["n_max"]):
         sel = (n >= lo) & (n < hi)
         measured = np.sum(psd[sel]) * dn
         expected = gd0 * N0**2 * (1 / lo - 1 / hi)
@@ -69,8 +69,8 @@ def test_profile_psd_matches_gd_in_every_third_octave_band(simulate):
     assert np.sum(psd[(n > 3.0)]) * dn < 1e-6 * np.var(q)
 
 
-def test_profile_rms_matches_the_band_variance(road):
-    sigma = np.sqrt(gd_n0_table()["B"] * N0**2 * (1 / 0.011 - 1 / 2.83))
+def test_profile_rms_matches_the_band_variance(road, start):
+    sigma = np.sqrt(gd_n0_table()["B"] * N0**2 * (1 / start["n_min"] - 1 / start["n_max"]))
     assert abs(sigma - 7.6e-3) < 0.05e-3
     assert rel(np.std(road["q"]), sigma) < 0.03
 
