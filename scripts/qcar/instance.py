@@ -4,6 +4,7 @@ tests share."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import sys
 import threading
@@ -85,9 +86,14 @@ class Logger:
         self.messages.clear()
 
 
-def fmu_error(error: FMICallException, log: Logger) -> FMUError:
-    """An FMUError that carries the log lines of the failed call (logged since the last clear)."""
-    return FMUError(error, log.problems())
+@contextlib.contextmanager
+def reported(*instances: Instance):
+    """Turns a failed FMI call of any of `instances` into an FMUError that carries the FMU's
+    own log lines (warning and worse) of those instances."""
+    try:
+        yield
+    except FMICallException as e:
+        raise FMUError(e, [line for i in instances for line in i.log.problems()]) from None
 
 
 class Instance:

@@ -6,13 +6,20 @@ from __future__ import annotations
 import numpy as np
 
 from .fmu import QuarterCar
-from .instance import Instance
+from .instance import Instance, reported
 from .road import Road
 
 
 def started(car: QuarterCar, name: str, start_time=0.0, stop_time=None, **parameters) -> Instance:
-    """An instance of `car`, parameters set and initialized."""
-    return car.instance(name).start(start_time=start_time, stop_time=stop_time, **parameters)
+    """An instance of `car`, parameters set and initialized; FMUError with the FMU's reason if
+    it refuses them."""
+    instance = car.instance(name)
+    try:
+        with reported(instance):
+            return instance.start(start_time=start_time, stop_time=stop_time, **parameters)
+    except Exception:
+        instance.free()
+        raise
 
 
 def two_axle(
@@ -34,23 +41,31 @@ def two_axle(
     """
     road = Road(road_class=road_class, length=v * stop_time + wheelbase + 100, seed=seed)
     front = started(car, "front", stop_time=stop_time, roadSource="External", v=v, **parameters)
-    rear = started(car, "rear", stop_time=stop_time, roadSource="External", v=v, **parameters)
+    try:
+        rear = started(car, "rear", stop_time=stop_time, roadSource="External", v=v, **parameters)
+    except Exception:
+        front.free()
+        raise
     n = int(round(stop_time / step))
     times = np.arange(1, n + 1) * step
     series = {f"{axle}.{name}": np.zeros(n) for axle in ("front", "rear") for name in outputs}
     offset = wheelbase  # the rear wheel starts `wheelbase` behind, on the same road
-    for k in range(n):
-        x = v * front.time + offset
-        for inst, position in ((front, x), (rear, x - wheelbase)):
-            q, dq, ddq = road.at(position, v)
-            inst.feed_road(float(q), float(dq), float(ddq))
-            inst.step(step)
-        for axle, inst in (("front", front), ("rear", rear)):
-            values = inst.get_reals(*outputs)
-            for name, value in zip(outputs, values):
-                series[f"{axle}.{name}"][k] = value
     summary = {}
-    for axle, inst in (("front", front), ("rear", rear)):
-        summary[axle] = dict(zip(("a_wb", "DLC", "z_susp_rms"), inst.get_reals("a_wb", "DLC", "z_susp_rms")))
-        inst.close()
+    try:
+        with reported(front, rear):
+            for k in range(n):
+                x = v * front.time + offset
+                for inst, position in ((front, x), (rear, x - wheelbase)):
+                    q, dq, ddq = road.at(position, v)
+                    inst.feed_road(float(q), float(dq), float(ddq))
+                    inst.step(step)
+                for axle, inst in (("front", front), ("rear", rear)):
+                    values = inst.get_reals(*outputs)
+                    for name, value in zip(outputs, values):
+                        series[f"{axle}.{name}"][k] = value
+            for axle, inst in (("front", front), ("rear", rear)):
+                summary[axle] = dict(zip(("a_wb", "DLC", "z_susp_rms"), inst.get_reals("a_wb", "DLC", "z_susp_rms")))
+    finally:
+        front.free()
+        rear.free()
     return {"time": times, "series": series, "summary": summary, "road": road, "delay": wheelbase / v}
