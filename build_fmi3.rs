@@ -7,7 +7,8 @@
 //! - the independent variable `time` (FMI 3.0 requires exactly one; FMI 2.0 has none);
 //! - the event indicators as variables (`tyreLoad`, `bagVolume`: FMI 3.0
 //!   `ModelStructure/EventIndicator` names a variable, FMI 2.0 only counts them);
-//! - the switches as `EnumerationType`s with their items (from the `Switch` annotations);
+//! - the switch items as `EnumerationType`s (from the `Switch` annotations); the switch
+//!   variables stay Int32 (see [`SWITCHES_AS_ENUMERATIONS`]);
 //! - display units (bar, km/h, mm, kN, ...), which FMI 2.0 importers mostly ignore;
 //! - units through `Float64Type` definitions (`declaredType`), the form all FMI 3.0 importers
 //!   read.
@@ -42,6 +43,13 @@ const EVENT_INDICATORS: [(&str, u32, &str, &str); 2] = [
         "Event indicator 2: air-bag volume V_e; zero at collapse, which ends the simulation with an error",
     ),
 ];
+
+/// The switches (airSpring, roadSource, roadClass, comfortLevel) are Int32 variables, as in the
+/// FMI 2.0 description, not Enumerations: rust-fmi (the `fmi` crate 0.8, fmi-sim 0.7) skips
+/// FMI 3.0 Enumeration variables, so an importer could neither see nor set them. Their items are
+/// still declared as EnumerationTypes (machine-readable names) and listed in each description.
+/// `true` makes them Enumerations (fmpy supports both; the ABI reads them with fmi3GetInt64).
+const SWITCHES_AS_ENUMERATIONS: bool = false;
 
 /// Display units per unit: (unit, display unit, factor). value_display = factor * value.
 const DISPLAY_UNITS: &[(&str, &str, f64)] = &[
@@ -215,8 +223,8 @@ fn parse(xml: &str) -> Fmi2 {
     md
 }
 
-/// The FMI 3.0 model description text and the Rust constants that go with it.
-pub fn generate(fmi2_xml: &str) -> (String, String) {
+/// The Rust code holding the FMI 3.0 model description text and the constants that go with it.
+pub fn generate(fmi2_xml: &str) -> String {
     let md = parse(fmi2_xml);
     let vr_of_index = |index: usize| -> String {
         md.variables
@@ -429,7 +437,11 @@ pub fn generate(fmi2_xml: &str) -> (String, String) {
     for v in &md.variables {
         let a = &v.attrs;
         let name = &a["name"];
-        let switch = md.switches.iter().find(|s| &s.variable == name);
+        let switch = md
+            .switches
+            .iter()
+            .find(|s| &s.variable == name)
+            .filter(|_| SWITCHES_AS_ENUMERATIONS);
         let tag = match (v.type_name.as_str(), switch) {
             ("Integer", Some(_)) => "Enumeration",
             ("Real", _) => "Float64",
@@ -533,5 +545,5 @@ pub fn generate(fmi2_xml: &str) -> (String, String) {
         enumerations.join(", ")
     )
     .unwrap();
-    (x, rust)
+    rust
 }

@@ -61,7 +61,7 @@ fn co_simulation_equals_fmi2_bit_for_bit() {
     let mut cs3 = import3
         .instantiate_cs("cs3", false, false, false, false, &[])
         .expect("fmi3InstantiateCoSimulation");
-    cs3.set_int64(&[vr::roadClass], &[4]).expect("roadClass");
+    cs3.set_int32(&[vr::roadClass], &[4]).expect("roadClass");
     cs3.set_float64(&[vr::v], &[25.0]).expect("v");
     cs3.enter_initialization_mode(None, 0.0, Some(stop))
         .expect("fmi3EnterInitializationMode");
@@ -105,13 +105,13 @@ fn co_simulation_equals_fmi2_bit_for_bit() {
             assert_eq!(a.to_bits(), b.to_bits(), "t = {t}: {v3:?} vs {v2:?}");
         }
     }
-    let mut level3 = [0i64];
+    let mut level3 = [0i32];
     let mut level2 = [0i32];
-    cs3.get_int64(&[vr::comfortLevel], &mut level3)
+    cs3.get_int32(&[vr::comfortLevel], &mut level3)
         .expect("comfortLevel");
     cs2.get_integer(&[vr::comfortLevel], &mut level2)
         .expect("comfortLevel");
-    assert_eq!(level3[0], i64::from(level2[0]));
+    assert_eq!(level3, level2);
     assert!(v3[4] > 0.5, "a_wb = {}", v3[4]);
     cs3.terminate().expect("fmi3Terminate");
 }
@@ -128,10 +128,14 @@ fn wrong_state_and_wrong_type_are_errors() {
         Err(Fmi3Error::Error)
     );
     assert_eq!(cs.enter_step_mode(), Err(Fmi3Error::Error));
-    // roadClass is an Enumeration: Int64, not Int32
-    assert_eq!(cs.set_int32(&[vr::roadClass], &[2]), Err(Fmi3Error::Error));
-    assert_eq!(cs.set_int64(&[vr::roadClass], &[9]), Err(Fmi3Error::Error));
-    assert!(cs.set_int64(&[vr::roadClass], &[8]).is_ok());
+    // roadClass is an Int32 (a switch: items 1..8 only), not a Float64 or Int64
+    assert_eq!(cs.set_int64(&[vr::roadClass], &[2]), Err(Fmi3Error::Error));
+    assert_eq!(
+        cs.set_float64(&[vr::roadClass], &[2.0]),
+        Err(Fmi3Error::Error)
+    );
+    assert_eq!(cs.set_int32(&[vr::roadClass], &[9]), Err(Fmi3Error::Error));
+    assert!(cs.set_int32(&[vr::roadClass], &[8]).is_ok());
     cs.enter_initialization_mode(None, 0.0, None)
         .expect("enter init");
     cs.exit_initialization_mode().expect("exit init");
@@ -154,7 +158,7 @@ fn model_exchange_integrated_by_the_importer_follows_co_simulation() {
     let mut me = import
         .instantiate_me("me", false, false)
         .expect("fmi3InstantiateModelExchange");
-    me.set_int64(&[vr::roadClass], &[3]).expect("roadClass");
+    me.set_int32(&[vr::roadClass], &[3]).expect("roadClass");
     me.enter_initialization_mode(None, 0.0, Some(2.0))
         .expect("enter init");
     me.exit_initialization_mode().expect("exit init");
@@ -213,7 +217,7 @@ fn model_exchange_integrated_by_the_importer_follows_co_simulation() {
     let mut cs = import
         .instantiate_cs("cs", false, false, false, false, &[])
         .expect("instantiate cs");
-    cs.set_int64(&[vr::roadClass], &[3]).expect("roadClass");
+    cs.set_int32(&[vr::roadClass], &[3]).expect("roadClass");
     cs.enter_initialization_mode(None, 0.0, Some(2.0))
         .expect("enter init");
     cs.exit_initialization_mode().expect("exit init");

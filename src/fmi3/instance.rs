@@ -977,10 +977,17 @@ pub fn write_real(vars: &mut Variables, info: &VariableInfo, value: f64) -> Resu
 }
 
 pub fn write_int32(vars: &mut Variables, info: &VariableInfo, value: i32) -> Result<(), String> {
-    info.check_range(f64::from(value))?;
+    if info.enumeration_items.is_none() {
+        info.check_range(f64::from(value))?;
+    }
     match vars.set_integer(info.value_reference, value) {
         Ok(true) => Ok(()),
-        _ => Err(format!("{} cannot be set", info.name)),
+        Ok(false) => Err(format!("{} cannot be set", info.name)),
+        Err(()) => Err(format!(
+            "{} = {value} is not an item of its switch; allowed: {}",
+            info.name,
+            info.enumeration_items.unwrap_or("")
+        )),
     }
 }
 

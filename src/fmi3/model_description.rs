@@ -24,29 +24,16 @@ mod tests {
     }
 
     #[test]
-    fn switches_are_enumerations_and_the_extra_variables_are_declared() {
-        for &r in ENUMERATIONS {
-            let info = VARIABLES
-                .iter()
-                .find(|v| v.value_reference == r)
-                .expect("switch");
-            assert!(info.enumeration_items.is_some(), "{}", info.name);
-            assert!(
-                FMI3_MODEL_DESCRIPTION_XML.contains(&format!(
-                    "<Enumeration name=\"{}\" valueReference=\"{r}\"",
-                    info.name
-                )),
-                "{}",
-                info.name
+    fn switches_are_int32_with_their_items_declared_and_the_extra_variables_exist() {
+        assert!(ENUMERATIONS.is_empty());
+        for info in VARIABLES.iter().filter(|v| v.enumeration_items.is_some()) {
+            let needle = format!(
+                "<Int32 name=\"{}\" valueReference=\"{}\"",
+                info.name, info.value_reference
             );
+            assert!(FMI3_MODEL_DESCRIPTION_XML.contains(&needle), "{needle}");
         }
-        assert_eq!(
-            ENUMERATIONS.len(),
-            VARIABLES
-                .iter()
-                .filter(|v| v.enumeration_items.is_some())
-                .count()
-        );
+        assert!(FMI3_MODEL_DESCRIPTION_XML.contains("<EnumerationType name=\"RoadClass\""));
         assert!(FMI3_MODEL_DESCRIPTION_XML.contains(&format!(
             "name=\"time\" valueReference=\"{TIME}\" causality=\"independent\""
         )));

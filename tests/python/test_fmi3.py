@@ -9,7 +9,7 @@ import ctypes
 import os
 import shutil
 import tempfile
-from ctypes import byref, c_bool, c_double, c_int64, c_size_t, c_uint8, c_uint32, c_void_p
+from ctypes import byref, c_bool, c_double, c_int32, c_size_t, c_uint8, c_uint32, c_void_p
 from pathlib import Path
 
 import numpy as np
@@ -90,7 +90,7 @@ def test_fmpy_validates_the_fmi3_fmu(fmu3):
 
 def test_same_variables_names_references_and_defaults_as_fmi2(md, md3):
     by_name = {v.name: v for v in md3.modelVariables}
-    types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    types = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Int32", "Boolean": "Boolean"}
     for v2 in md.modelVariables:
         v3 = by_name[v2.name]
         assert v3.valueReference == v2.valueReference, v2.name
@@ -98,22 +98,18 @@ def test_same_variables_names_references_and_defaults_as_fmi2(md, md3):
         assert v3.start == v2.start, v2.name
         unit3 = v3.declaredType.unit if v3.declaredType is not None and v3.type == "Float64" else v3.unit
         assert unit3 == v2.unit, v2.name
-        expected = (
-            "Enumeration" if v2.name in {"airSpring", "roadSource", "roadClass", "comfortLevel"} else types[v2.type]
-        )
-        assert v3.type == expected, v2.name
+        assert v3.type == types[v2.type], v2.name  # switches are Int32 as in FMI 2.0
     assert md3.fmiVersion == "3.0" and md3.guid == md.guid
     assert md3.coSimulation and md3.modelExchange
 
 
-def test_switches_are_enumerations_with_their_items(md3):
+def test_switches_are_int32_with_their_items_declared(md3):
     by_name = {v.name: v for v in md3.modelVariables}
     road_class = by_name["roadClass"]
-    assert road_class.declaredType.name == "RoadClass"
-    assert [(i.name, int(i.value)) for i in road_class.declaredType.items] == [
-        (c, k + 1) for k, c in enumerate("ABCDEFGH")
-    ]
-    assert by_name["comfortLevel"].declaredType.items[0].name == "NotUncomfortable"
+    assert road_class.type == "Int32" and (road_class.min, road_class.max) == ("1", "8")
+    types = {t.name: t for t in md3.typeDefinitions}
+    assert [(i.name, int(i.value)) for i in types["RoadClass"].items] == [(c, k + 1) for k, c in enumerate("ABCDEFGH")]
+    assert types["ComfortLevel"].items[0].name == "NotUncomfortable"
 
 
 def test_fmi3_structure_time_states_event_indicators_display_units(md3, md):
@@ -259,8 +255,8 @@ def test_co_simulation_event_mode(md3, unzip3, vr3):
     [
         (lambda f, v: f.setFloat64([v["m_s"]], [float("nan")]), "not allowed: values must be finite"),
         (lambda f, v: f.setFloat64([v["n"]], [2.0]), "out of range"),
-        (lambda f, v: f.setInt64([v["roadClass"]], [9]), "allowed: 1 (A)"),
-        (lambda f, v: f.setInt32([v["roadClass"]], [2]), "is a Int64 (Enumeration) variable"),
+        (lambda f, v: f.setInt32([v["roadClass"]], [9]), "allowed: 1 (A)"),
+        (lambda f, v: f.setInt64([v["roadClass"]], [2]), "is a Int32 variable"),
         (lambda f, v: f.getInt32([v["roadClass"]]), "must not be called in state Instantiated"),
         (lambda f, v: f.setFloat64([v["a_wb"]], [1.0]), "is an output and cannot be set"),
         (lambda f, v: f.setFloat64([v["time"]], [1.0]), "independent variable"),
@@ -314,7 +310,7 @@ def lib(unzip3):
     so.fmi3FreeInstance.restype = None
     so.fmi3DoStep.argtypes = [c_void_p, c_double, c_double, c_uint8] + [c_void_p] * 4
     so.fmi3EnterInitializationMode.argtypes = [c_void_p, c_uint8, c_double, c_double, c_uint8, c_double]
-    for name in ["fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetBoolean", "fmi3GetInt64", "fmi3SetInt64"]:
+    for name in ["fmi3GetFloat64", "fmi3SetFloat64", "fmi3SetBoolean", "fmi3GetInt32", "fmi3SetInt32"]:
         getattr(so, name).argtypes = [c_void_p, c_void_p, c_size_t, c_void_p, c_size_t]
     so.fmi3ExitInitializationMode.argtypes = [c_void_p]
     so.fmi3GetFMUState.argtypes = [c_void_p, c_void_p]
@@ -397,7 +393,7 @@ def test_raw_null_pointers_and_counts(lib, raw, vr3):
 
 def test_discard_sets_terminate_simulation_and_last_successful_time(lib, raw, vr3):
     c, log = raw
-    assert lib.fmi3SetInt64(c, (c_uint32 * 1)(vr3["roadSource"]), 1, (c_int64 * 1)(2), 1) == OK
+    assert lib.fmi3SetInt32(c, (c_uint32 * 1)(vr3["roadSource"]), 1, (c_int32 * 1)(2), 1) == OK
     assert lib.fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 1, 1.0) == OK
     assert lib.fmi3ExitInitializationMode(c) == OK
     outs = [c_uint8(), c_uint8(), c_uint8(), c_double()]
@@ -423,7 +419,7 @@ def test_discard_sets_terminate_simulation_and_last_successful_time(lib, raw, vr
 def test_fmu_state_restores_bit_for_bit_also_serialized_in_another_instance(md3, unzip3, vr3):
     outs = [vr3[n] for n in ["z_s", "a_wb", "DLC", "MTVV", "VDV"]]
     a, _ = make(md3, unzip3)
-    a.setInt64([vr3["roadClass"]], [4])
+    a.setInt32([vr3["roadClass"]], [4])
     a.enterInitializationMode(startTime=0.0, stopTime=20.0)
     a.exitInitializationMode()
     t = 0.0
