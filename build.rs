@@ -10,6 +10,9 @@
 #[path = "codegen/mod.rs"]
 mod codegen;
 
+// The FMI 3.0 model description, generated from the FMI 2.0 one just generated (see that file).
+mod build_fmi3;
+
 use std::path::PathBuf;
 
 const SOURCE: &str = "modelDescription/quarter_car.xml";
@@ -18,6 +21,7 @@ fn main() {
     println!("cargo:rerun-if-changed={SOURCE}");
     println!("cargo:rerun-if-changed=codegen");
     println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=build_fmi3.rs");
     let text = std::fs::read_to_string(SOURCE).unwrap_or_else(|e| panic!("{SOURCE}: {e}"));
     let generated = codegen::generate(&text, SOURCE).unwrap_or_else(|e| panic!("{SOURCE}: {e}"));
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
@@ -28,4 +32,7 @@ fn main() {
     .expect("cannot write modelDescription.xml");
     std::fs::write(out.join("model_description.rs"), &generated.rust)
         .expect("cannot write model_description.rs");
+    let fmi3 = build_fmi3::generate(&generated.model_description);
+    std::fs::write(out.join("fmi3_model_description.rs"), fmi3)
+        .expect("cannot write fmi3_model_description.rs");
 }
