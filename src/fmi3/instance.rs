@@ -613,16 +613,9 @@ impl Instance {
             ));
             return unchanged(self, status);
         }
-        let t = self.model.time();
-        let tolerance = 1e-9 * t.abs().max(1.0) + 1e-6 * h;
-        if !(current.is_finite() && (current - t).abs() <= tolerance) {
-            let status = self.error(&format!(
-                "{function}: currentCommunicationPoint = {current} does not match the FMU's time {t} \
-                 (tolerance {tolerance:e} s); steps must follow each other"
-            ));
-            return unchanged(self, status);
-        }
-        match self.model.do_step_to(current + h) {
+        // The model checks the communication point (an absolute tolerance tied to the
+        // substep), the work of one call and the clock's resolution.
+        match self.model.do_step_at(current, h) {
             Ok(substeps) => {
                 if self.is_enabled("logSolver") {
                     self.log(

@@ -42,6 +42,7 @@ impl Model {
         }
         let window_time = (elapsed - cfg.evaluation_start).max(0.0);
         self.sim.time = elapsed;
+        self.clock = t;
         self.sim.window_time = window_time;
         self.sim.cache = None;
         Ok(())

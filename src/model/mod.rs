@@ -94,6 +94,9 @@ pub struct Model {
     input_derivatives: [[f64; 2]; 2],
     start_time: f64,
     stop_time: Option<f64>,
+    /// The time as the importer sees it: its last communication point (or fmi2SetTime), which
+    /// the FMU reports back unchanged; the solver runs in `sim.time`, time since the start.
+    clock: f64,
     /// Fixed at initialization; shared (not copied) by FMU-state snapshots.
     config: Option<Arc<Config>>,
     sim: Simulation,
@@ -112,6 +115,7 @@ impl Model {
             input_derivatives: [[0.0; 2]; 2],
             start_time: 0.0,
             stop_time: None,
+            clock: 0.0,
             config: None,
             sim: Simulation::at_rest(0.0, state::State::zeros()),
         }
@@ -124,12 +128,14 @@ impl Model {
         self.start_time = start_time;
         self.stop_time = stop_time;
         self.sim.time = 0.0;
+        self.clock = start_time;
         self.config = None;
     }
 
-    /// The current (absolute) time, s. Internally the model runs in time since the start.
+    /// The current (absolute) time, s: the importer's last communication point. Internally the
+    /// model runs in time since the start.
     pub fn time(&self) -> f64 {
-        self.absolute(self.sim.time)
+        self.clock
     }
 
     fn absolute(&self, elapsed: f64) -> f64 {
@@ -184,6 +190,7 @@ impl Model {
         y[state::Z_S] = q0;
         y[state::Z_U] = q0;
         self.sim = Simulation::at_rest(0.0, y);
+        self.clock = self.start_time;
         outputs::update(&config, &self.sim, &external, &mut self.variables).map_err(|e| {
             ModelError::InvalidParameters(format!("the initial state is not valid: {e}"))
         })?;
@@ -238,8 +245,14 @@ impl Model {
         }
         config::check_clock(cfg, t_end, "the communication point")
             .map_err(ModelError::InvalidCall)?;
-        self.advance_to(elapsed_end)
-            .map_err(|e| self.absolute_error(e))
+        let result = self.advance_to(elapsed_end);
+        // Where the step ended: the importer's point, or where a Discard cut it.
+        self.clock = if result.is_ok() {
+            t_end
+        } else {
+            self.absolute(self.sim.time)
+        };
+        result.map_err(|e| self.absolute_error(e))
     }
 
     /// Time since the start of the absolute time `t`. Where a double cannot tell the

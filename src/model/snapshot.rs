@@ -216,6 +216,7 @@ impl Model {
                 "sim.window_time = {window_time} s is longer than the time since the start, {elapsed} s"
             ));
         }
+        m.clock = time;
         m.sim = Simulation {
             time: elapsed,
             y: State::from_column_slice(y),

@@ -205,15 +205,23 @@ impl Simulation {
             let stroke = y1[Z_S] - y1[Z_U];
             let k_air = cfg.car.air_spring.stiffness_at(stroke, now.acc.pressure);
             if k_air > cfg.k_air_limit {
+                let spring = &cfg.car.air_spring;
+                let volume = spring.volume(stroke);
+                let what = if volume < 0.5 * spring.v_0 {
+                    format!(
+                        "air-spring volume collapsed to V_e = {volume:.4e} m3 ({:.0} % of V_0; bump stops \
+                         are not modelled)",
+                        100.0 * volume / spring.v_0
+                    )
+                } else {
+                    format!("the air spring stiffened (V_e = {volume:.4e} m3)")
+                };
                 return Err(ModelError::Discard {
                     message: format!(
-                        "the air spring stiffened to k_air = {k_air:.4e} N/m at z_susp = {stroke:.6} m \
-                         (V_e = {:.4e} m3); substeps of {:.3e} s resolve the car only up to k_air = \
-                         {:.4e} N/m: the bag has nearly collapsed (bump stops are not modelled), or \
-                         maxSolverStep must be lower",
-                        cfg.car.air_spring.volume(stroke),
-                        cfg.substep,
-                        cfg.k_air_limit
+                        "{what}: at z_susp = {stroke:.6} m its stiffness k_air = {k_air:.4e} N/m is \
+                         beyond what substeps of {:.3e} s resolve (k_air <= {:.4e} N/m); lower \
+                         maxSolverStep to go on",
+                        cfg.substep, cfg.k_air_limit
                     ),
                     last_successful_time: t,
                 });

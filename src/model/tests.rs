@@ -102,7 +102,10 @@ fn invalid_parameters_are_named() {
     let mut m = Model::new();
     m.variables.parameters.m_s = -1.0;
     let e = m.initialize().unwrap_err().to_string();
-    assert!(e.contains("m_s") && e.contains("allowed (0, 1000000]"), "{e}");
+    assert!(
+        e.contains("m_s") && e.contains("allowed (0, 1000000]"),
+        "{e}"
+    );
     let mut m = Model::new();
     m.variables.parameters.v = 40.0;
     let e = m.initialize().unwrap_err().to_string();
