@@ -28,6 +28,7 @@ pub fn callbacks() -> fmi2CallbackFunctions {
     }
 }
 
+#[allow(dead_code)] // used by deserialize_state only
 pub fn instantiate(callbacks: &fmi2CallbackFunctions, logging_on: bool) -> fmi2Component {
     instantiate_kind(callbacks, logging_on, 1)
 }

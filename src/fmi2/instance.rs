@@ -264,7 +264,8 @@ impl<M: FmuModel> Instance<M> {
                         && info.variability == Variability::Tunable)
             }
             Condition::ContinuousInputOrState => {
-                info.causality == Causality::Input && info.variability == Variability::Continuous
+                (info.causality == Causality::Input && info.variability == Variability::Continuous)
+                    || is_state
             }
             _ => true,
         };
@@ -279,9 +280,13 @@ impl<M: FmuModel> Instance<M> {
             Causality::Input => refuse!(
                 "{name} is a discrete input; in state {state} only continuous inputs can be set"
             ),
-            Causality::Local if is_state => refuse!(
-                "{name} is a continuous state; it can be set before fmi2ExitInitializationMode as a \
-                 start value (state is {state}); in Continuous-Time Mode use fmi2SetContinuousStates"
+            Causality::Output if is_state => refuse!(
+                "{name} is an output and a continuous state: it has no start value (initial = \
+                 \"calculated\") and can be set only in Continuous-Time Mode, not in state {state}"
+            ),
+            _ if is_state => refuse!(
+                "{name} is a continuous state; it can be set before fmi2ExitInitializationMode (as a \
+                 start value, if it has initial = \"exact\") and in Continuous-Time Mode, not in state {state}"
             ),
             _ => refuse!("{name} is a{what} and cannot be set; only parameters and inputs can"),
         }
@@ -302,13 +307,35 @@ impl<M: FmuModel> Instance<M> {
         };
         let mut updated = self.model.variables().clone();
         let mut parameters_changed = false;
+        // Continuous-Time Mode: states go into the state vector (condition 5 of the ME table).
+        let mut states = Vec::new();
         for (&vr, &value) in vrs.iter().zip(values.iter()) {
             let info = Self::lookup(base, vr)?;
             self.check_settable(call, info)?;
+            let value = convert(info, value)?;
+            let index = M::STATES.iter().position(|&(state, _)| state == vr);
+            if let (State::ContinuousTimeMode, Some(i), Scalar::Real(v)) =
+                (self.state, index, value)
+            {
+                if !v.is_finite() {
+                    refuse!("{} = {v} is not allowed: values must be finite", info.name);
+                }
+                states.push((i, v));
+                continue;
+            }
             parameters_changed |= info.causality == Causality::Parameter;
-            M::write(&mut updated, info, convert(info, value)?)?;
+            M::write(&mut updated, info, value)?;
         }
         self.model.set_variables(updated);
+        if !states.is_empty() {
+            let mut x = self.model.continuous_states().to_vec();
+            for (i, v) in states {
+                if let Some(slot) = x.get_mut(i) {
+                    *slot = v;
+                }
+            }
+            self.model.set_continuous_states(&x)?;
+        }
         match self.state {
             State::Instantiated | State::InitializationMode => self.model.invalidate(),
             _ if parameters_changed => {
@@ -352,7 +379,11 @@ impl<M: FmuModel> Instance<M> {
         match self.model.do_step(current, h) {
             Ok(note) => {
                 if self.is_enabled(Category::Solver) {
-                    self.log(OK, Category::Solver, &format!("fmi2DoStep: {note}"));
+                    self.log(
+                        OK,
+                        Category::Solver,
+                        &format!("{}: {note}", Call::DoStep.name()),
+                    );
                 }
                 Ok(())
             }

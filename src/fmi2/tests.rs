@@ -679,13 +679,28 @@ fn state_start_values_can_be_set_before_initialization() {
             let (_, x) = f.states();
             assert_eq!((x[4], x[12]), (0.25, 3.0));
         }
-        // After initialization a state is no start value any more.
+        // After initialization a state is no start value any more (Event Mode, StepComplete).
         assert_eq!(f.set_real(vr::wk_x1, 0.5), ERROR);
         assert!(
             f.text().contains("wk_x1 is a continuous state"),
             "{}",
             f.text()
         );
+        if kind == Kind::ModelExchange {
+            // In Continuous-Time Mode states can be set one by one (ME table, condition 5).
+            assert_eq!(unsafe { fmi2EnterContinuousTimeMode(f.c) }, OK);
+            assert_eq!(f.set_real(vr::wk_x1, 0.5), OK, "{}", f.text());
+            assert_eq!(f.set_real(vr::z_u, 0.001), OK, "{}", f.text());
+            let (_, x) = f.states();
+            assert_eq!((x[2], x[4]), (0.001, 0.5));
+            assert_eq!(f.get_real(vr::z_u), (OK, 0.001));
+            assert_eq!(f.set_real(vr::z_u, f64::NAN), ERROR);
+            assert_eq!(
+                f.set_real(vr::a_wb, 1.0),
+                ERROR,
+                "an output that is no state"
+            );
+        }
         // Outputs that are states (initial = calculated) never were settable.
         let g = Fmu::external(kind);
         assert_eq!(g.set_real(vr::z_s, 0.1), ERROR);
