@@ -148,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = command("bench", "fmpy against a trivial FMU, memory per instance, the study sequential and on Dask")
     s.add_argument("--trivial", type=Path, default=Path("target/trivial/fmu/QuarterCarAirSuspension.fmu"))
     s.add_argument("--repeat", type=positive_int, default=3)
+    s.add_argument("--sweeps", action="store_true", help="only sweeps on a real cluster: cases/s against 1, 2 workers")
     return p
 
 
@@ -200,10 +201,14 @@ def cmd_info(a, fmu) -> int:
             continue
         if v.items:
             rng = ", ".join(f"{n}={i}" for n, i in v.items.items())
+            if len(rng) > 40:  # the description lists them all
+                (first, one), *_, (final, last) = v.items.items()
+                rng = f"{first}={one} ... {final}={last}"
             start = v.item_name(v.start) if v.start is not None else ""
         else:
-            lo = "" if v.min is None else f"{v.min:g}"
-            hi = "" if v.max is None else f"{v.max:g}"
+            number = (lambda x: str(int(x))) if v.type == "Integer" else (lambda x: f"{x:g}")
+            lo = "" if v.min is None else number(v.min)
+            hi = "" if v.max is None else number(v.max)
             rng = f"[{lo or '-inf'}, {hi or '+inf'}]" if v.type in ("Real", "Integer") else ""
             start = (
                 ""
@@ -391,4 +396,4 @@ def cmd_convergence(a, fmu) -> int:
 def cmd_bench(a, fmu) -> int:
     from . import bench
 
-    return bench.main(fmu, a.trivial, a.repeat)
+    return bench.main(fmu, a.trivial, a.repeat, sweeps_only=a.sweeps)
