@@ -37,14 +37,15 @@ def lib(unzipdir):
 
 class HoldingLogger(Logger):
     """A logger that can stop a call inside the FMU: when `hold` is set, the first logCalls
-    message blocks (outside the GIL) until `release` is set, after setting `inside`."""
+    message blocks (outside the GIL) until `release` is set, after setting `inside`. It hooks
+    `Logger._log`, which qcar's logger registry calls with every formatted message."""
 
     def __init__(self):
         self.hold, self.inside, self.release = threading.Event(), threading.Event(), threading.Event()
         super().__init__()
 
-    def _log(self, env, name, status, category, message):
-        super()._log(env, name, status, category, message)
+    def _log(self, status, category, message):
+        super()._log(status, category, message)
         if self.hold.is_set() and category == b"logCalls":
             self.hold.clear()
             self.inside.set()
