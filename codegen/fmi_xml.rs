@@ -140,7 +140,7 @@ pub struct Structure {
 }
 
 /// Outputs in variable order (an output that is a state depends on itself, the others on
-/// every known); derivatives in state order with their declared dependencies; initial
+/// every known); derivatives in state order with their declared dependencies (sorted); initial
 /// unknowns: the calculated parameters, and the outputs and state derivatives that are not
 /// exact, in variable order.
 pub fn structure(model: &Model) -> Structure {
@@ -151,10 +151,16 @@ pub fn structure(model: &Model) -> Structure {
         .filter(|(_, v)| v.causality == Causality::Output)
         .map(|(i, _)| (i, model.state_position(i).map(|_| vec![i])))
         .collect();
+    // FMI 2.0: "the indices are ordered according to size, starting with the smallest".
     let derivatives = model
         .states
         .iter()
-        .map(|s| (s.derivative, Some(s.depends_on.clone())))
+        .map(|s| {
+            let mut deps = s.depends_on.clone();
+            deps.sort_unstable();
+            deps.dedup();
+            (s.derivative, Some(deps))
+        })
         .collect();
     let calculated = |v: &Variable| {
         matches!(

@@ -107,11 +107,12 @@ fn model_structure_indices_are_computed_from_names() {
     assert_eq!(s.outputs, vec![(3, Some(vec![3])), (4, None)]);
     assert_eq!(
         s.derivatives,
-        vec![(6, Some(vec![5])), (7, Some(vec![3, 2]))]
+        vec![(6, Some(vec![5])), (7, Some(vec![2, 3]))]
     );
     assert_eq!(s.initial_unknowns, vec![3, 4, 6, 7]);
+    // Dependencies sorted by index, as FMI 2.0 asks ("x u" is 4 3).
     assert!(
-        xml.contains(r#"<Unknown index="8" dependencies="4 3"/>"#),
+        xml.contains(r#"<Unknown index="8" dependencies="3 4"/>"#),
         "{xml}"
     );
     assert!(xml.contains(r#"numberOfEventIndicators="1""#));
