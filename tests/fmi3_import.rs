@@ -16,10 +16,12 @@ use fmi::fmi3::{CoSimulation, Common, Fmi3Error, Fmi3Model, GetSet, ModelExchang
 use quarter_car_air_suspension::fmi3::model_description::{EVENT_INDICATORS, TIME};
 use quarter_car_air_suspension::model_description::vr;
 
+mod common;
+
+/// Packaged from the library this test run was built with (plain `cargo test` needs no
+/// packaging step; QCAR_FMU / QCAR_FMU3 still override).
 fn fmu_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("target")
-        .join("fmu")
+    common::packaged_fmu_dir()
 }
 
 fn import3() -> Fmi3Import {

@@ -8,8 +8,9 @@
 //! otherwise the test packages the cdylib cargo has just built for it with the crate's own
 //! `package-fmu` binary, so plain `cargo test` works on a fresh clone.
 
+mod common;
+
 use std::path::PathBuf;
-use std::sync::OnceLock;
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
@@ -26,36 +27,10 @@ type Fmi2Error = fmi::fmi2::Fmi2Error;
 const H: f64 = 0.005;
 
 fn fmu_path() -> PathBuf {
-    static PACKAGED: OnceLock<PathBuf> = OnceLock::new();
-    if let Some(p) = std::env::var_os("QCAR_FMU") {
-        return PathBuf::from(p);
+    match std::env::var_os("QCAR_FMU") {
+        Some(p) => PathBuf::from(p),
+        None => common::packaged_fmu_dir().join("QuarterCarAirSuspension.fmu"),
     }
-    PACKAGED.get_or_init(package).clone()
-}
-
-/// Packages `<target>/<profile>/libquarter_car_air_suspension.so` (built by cargo together with
-/// this test, as the library's cdylib) into `<target>/<profile>/fmi-import-test/`.
-fn package() -> PathBuf {
-    // This test runs as <target>/<profile>/deps/fmi_import-<hash>.
-    let exe = std::env::current_exe().expect("the test executable's path");
-    let profile_dir = exe
-        .parent()
-        .and_then(|deps| deps.parent())
-        .expect("<target>/<profile>/deps");
-    let target = profile_dir.parent().expect("<target>");
-    let profile = profile_dir
-        .file_name()
-        .and_then(|p| p.to_str())
-        .expect("a UTF-8 profile name");
-    let out = profile_dir.join("fmi-import-test");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_package-fmu"))
-        .args(["--profile", profile, "--out"])
-        .arg(&out)
-        .env("CARGO_TARGET_DIR", target)
-        .status()
-        .expect("package-fmu runs");
-    assert!(status.success(), "package-fmu failed");
-    out.join("QuarterCarAirSuspension.fmu")
 }
 
 /// Unpacks the FMU into a fresh temporary directory (removed when the import is dropped).
