@@ -99,7 +99,7 @@ def start_cluster(nworkers: int, where: Path):
     file = where / f"scheduler-{nworkers}.json"
     common = dict(cwd=where, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     scheduler = subprocess.Popen(
-        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0"]
+        [sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0"]
         + ["--no-dashboard", "--scheduler-file", str(file)],
         **common,
     )
@@ -111,7 +111,7 @@ def start_cluster(nworkers: int, where: Path):
     time.sleep(0.2)
     address = json.loads(file.read_text())["address"]
     workers = subprocess.Popen(
-        [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers", str(nworkers)]
+        [sys.executable, "-m", "dask", "worker", address, "--nworkers", str(nworkers)]
         + ["--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(where / "w")],
         **common,
     )

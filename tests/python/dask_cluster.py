@@ -59,7 +59,7 @@ class Cluster:
         file.unlink(missing_ok=True)
         self._start(
             "scheduler",
-            ["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"]
+            ["dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"]
             + ["--scheduler-file", str(file)],
         )
         deadline = time.monotonic() + 60
