@@ -70,15 +70,7 @@ class Cluster:
             time.sleep(0.1)
         time.sleep(0.2)  # the file is written whole, but give it a moment
         self.address = json.loads(file.read_text())["address"]
-        worker = [
-            "distributed.cli.dask_worker",
-            self.address,
-            "--nthreads",
-            "1",
-            "--no-dashboard",
-            "--host",
-            "127.0.0.1",
-        ]
+        worker = ["dask", "worker", self.address, "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"]
         worker += ["--local-directory", str(where / "workers")]
         worker += ["--nworkers", str(nworkers)] if nanny else ["--no-nanny"]
         self._start("worker", worker)
