@@ -208,11 +208,19 @@ def sweep(
     checked = check_grid(info, grid)
     if stop_time is not None and not stop_time > 0:
         raise QcarError(f"the stop time must be > 0 s, got {stop_time:g}")
-    columns = ["case", *checked, *SUMMARY_OUTPUTS, COMFORT_NAME, "status", "error"]
+    stop = info.default_stop_time if stop_time is None else float(stop_time)
+    columns = ["case", *checked, "stopTime", *SUMMARY_OUTPUTS, COMFORT_NAME, "status", "error"]
     cases = grid_cases(checked)
     out = Table(table, columns)
     for note in out.notes:
         (on_note or print)(note)
+    other = {row.get("stopTime") for row in out.rows} - {repr(stop)}
+    if other:
+        out.close()
+        raise QcarError(
+            f"{out.path} holds cases of stopTime {', '.join(sorted(other))} s, this sweep runs {stop:g} s; "
+            "rerun with that --stop-time, or choose another --table"
+        )
     ok = out.done()
     keyed = [(case_key({n: info.display(n, v) for n, v in c.items()}), c) for c in cases]
     todo = [(k, c) for k, c in keyed if k not in ok]
@@ -236,7 +244,7 @@ def sweep(
         task = ByValue(run_code)
         meta = {}
         for key, case in todo:
-            future = client.submit(task, code, fmu_data, case, stop_time, pure=False)
+            future = client.submit(task, code, fmu_data, case, stop, pure=False)
             futures.append(future)
             meta[future.key] = (key, case)
         for future in tqdm(as_completed(futures), total=len(futures), disable=not progress, desc="cases"):
@@ -245,7 +253,7 @@ def sweep(
                 result = future.result()
             except Exception as e:  # the worker died too often (KilledWorker) or the task was lost
                 result = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
-            row = {"case": key, **{n: info.display(n, v) for n, v in case.items()}, **result}
+            row = {"case": key, **{n: info.display(n, v) for n, v in case.items()}, "stopTime": stop, **result}
             out.append(row)
             summary["ran"] += 1
             if row["status"] != "ok":

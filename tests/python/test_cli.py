@@ -105,7 +105,12 @@ def test_the_fmu_log_message_is_in_the_exception_the_table_and_the_terminal(car,
     assert 'failed {"v": 40.0}: fmi2ExitInitializationMode: sample-rate limit' in out
     rows = pd.read_csv(table).set_index("v")
     assert "sample-rate limit" in rows.loc[40.0, "error"] and rows.loc[40.0, "status"] == "failed"
-    assert rows.loc[20.0, "status"] == "ok"
+    assert rows.loc[20.0, "status"] == "ok" and (rows["stopTime"] == 5.0).all()
+    # The same table with another stop time would mix results: refused, the table untouched.
+    before = table.read_text()
+    code, out, err = run_cli(capsys, "--fmu", fmu_path, "sweep", "v=40,20", "--table", table, "--stop-time", 6)
+    assert code == 2 and "holds cases of stopTime 5.0 s, this sweep runs 6 s" in one_error_line(err)
+    assert table.read_text() == before
 
 
 def test_an_fmu_refusal_at_set_time_carries_its_message(car):
