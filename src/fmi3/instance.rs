@@ -11,6 +11,8 @@ use fmi::fmi3::binding::{
 };
 
 use super::model_description::{ENUMERATIONS, EVENT_INDICATORS, TIME};
+use crate::fmi2::FmuModel;
+use crate::fmi2::model_api::Scalar;
 use crate::model::{Model, ModelError};
 use crate::model_description::{
     BaseType, Causality, GUID, LOG_CATEGORIES, STATES, VARIABLES, Variability, VariableInfo,
@@ -449,8 +451,7 @@ impl Instance {
         ty: Type3,
         vrs: Option<&[u32]>,
         values: Option<&mut [T]>,
-        read: impl Fn(&Variables, u32) -> Option<T>,
-        from_f64: impl Fn(f64) -> Option<T>,
+        convert: impl Fn(Scalar) -> Option<T>,
     ) -> fmi3Status {
         if !self.allow(function, State::GET_VALUES) {
             return ERROR;
@@ -497,12 +498,17 @@ impl Instance {
             None
         };
         for (target, slot) in targets.iter().zip(values.iter_mut()) {
+            // Variables are read through the FMI layer's model trait, the same reading the
+            // FMI 2.0 interface does (states and their derivatives come from the state vector).
             let value = match *target {
-                Target::Variable(info) => read(&self.model.variables, info.value_reference),
-                Target::Time => from_f64(self.model.time()),
+                Target::Variable(info) => match FmuModel::read(&self.model, info) {
+                    Ok(v) => convert(v),
+                    Err(e) => return self.error(&format!("{function}: {}", e.message())),
+                },
+                Target::Time => convert(Scalar::Real(self.model.time())),
                 Target::EventIndicator(i) => indicators
                     .and_then(|z| z.get(i).copied())
-                    .and_then(&from_f64),
+                    .and_then(|v| convert(Scalar::Real(v))),
             };
             match value {
                 Some(v) => *slot = v,

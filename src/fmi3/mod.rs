@@ -34,6 +34,7 @@ use fmi::fmi3::binding::{
 pub use instance::{Instance, Kind, STANDARD, State};
 use instance::{Type3, call_logger};
 
+use crate::fmi2::model_api::Scalar;
 use crate::model_description::GUID;
 use model_description::EVENT_INDICATORS;
 
@@ -476,7 +477,7 @@ pub unsafe extern "C" fn fmi3Reset(instance: fmi3Instance) -> fmi3Status {
 // ---------------------------------------------------------------------------------------------
 
 macro_rules! getter {
-    ($name:ident, $c_type:ty, $ty:expr, $read:expr, $from_f64:expr) => {
+    ($name:ident, $c_type:ty, $ty:expr, $convert:expr) => {
         /// # Safety
         /// FMI 3.0 arguments: `vr` points to `nvr` references, `values` to `n_values` elements.
         #[unsafe(no_mangle)]
@@ -493,7 +494,7 @@ macro_rules! getter {
                 }
                 // SAFETY: FMI 3.0 contract on the arrays.
                 let (vrs, values) = unsafe { (slice(vr, nvr), slice_mut(values, n_values)) };
-                inst.get_values(stringify!($name), $ty, vrs, values, $read, $from_f64)
+                inst.get_values(stringify!($name), $ty, vrs, values, $convert)
             })
         }
     };
@@ -523,34 +524,22 @@ macro_rules! setter {
     };
 }
 
-getter!(
-    fmi3GetFloat64,
-    fmi3Float64,
-    Type3::Float64,
-    |v, r| v.get_real(r),
-    Some
-);
-getter!(
-    fmi3GetInt32,
-    fmi3Int32,
-    Type3::Int32,
-    |v, r| v.get_integer(r),
-    |_| None
-);
-getter!(
-    fmi3GetInt64,
-    fmi3Int64,
-    Type3::Int64,
-    |v, r| v.get_integer(r).map(i64::from),
-    |_| None
-);
-getter!(
-    fmi3GetBoolean,
-    Bool,
-    Type3::Boolean,
-    |v, r| v.get_boolean(r).map(u8::from),
-    |_| None
-);
+getter!(fmi3GetFloat64, fmi3Float64, Type3::Float64, |v| match v {
+    Scalar::Real(x) => Some(x),
+    _ => None,
+});
+getter!(fmi3GetInt32, fmi3Int32, Type3::Int32, |v| match v {
+    Scalar::Integer(x) => Some(x),
+    _ => None,
+});
+getter!(fmi3GetInt64, fmi3Int64, Type3::Int64, |v| match v {
+    Scalar::Integer(x) => Some(i64::from(x)),
+    _ => None,
+});
+getter!(fmi3GetBoolean, Bool, Type3::Boolean, |v| match v {
+    Scalar::Boolean(x) => Some(u8::from(x)),
+    _ => None,
+});
 setter!(
     fmi3SetFloat64,
     fmi3Float64,

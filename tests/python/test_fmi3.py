@@ -144,6 +144,8 @@ OUTPUTS = [
     "crestFactor",
     "comfortLevel",
     "contact",
+    "wk_x1",  # a state: read from the state vector, as FMI 2.0 does
+    "der(int_aw2)",
 ]
 
 
