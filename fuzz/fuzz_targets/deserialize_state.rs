@@ -1,8 +1,10 @@
 //! fmi2DeSerializeFMUstate on arbitrary bytes: must answer OK or fmi2Error, never crash; a state
 //! it accepts must set and step.
 //!
-//! First byte = mode: 0 raw bytes; 1 raw bytes with a valid CRC appended (so mutations reach
-//! the field parser); 2 edits (offset, byte) applied to a valid serialized state, CRC fixed.
+//! First byte = mode: mode % 3 = 0 raw bytes; 1 raw bytes with a valid CRC appended (so mutations
+//! reach the field parser); 2 edits (offset, byte) applied to a valid serialized state, CRC
+//! fixed. (mode / 3) % 2 picks the instance: Co-Simulation, or Model Exchange (which must refuse
+//! the Co-Simulation state however it is edited, unless the edit makes it a valid ME state).
 #![no_main]
 #![feature(c_variadic)] // the silent logger is a C-variadic function (built with RUSTC_BOOTSTRAP=1)
 
@@ -77,7 +79,9 @@ fuzz_target!(|data: &[u8]| {
     };
     unsafe {
         let cb = common::callbacks();
-        let c = common::instantiate(&cb, true);
+        // The valid blob is a Co-Simulation state: an ME instance must refuse it (its kind).
+        let kind = u32::from((mode / 3) % 2 == 0);
+        let c = common::instantiate_kind(&cb, true, kind);
         let mut state: fmi2FMUstate = std::ptr::null_mut();
         if fmi2DeSerializeFMUstate(c, bytes.as_ptr().cast(), bytes.len(), &mut state) == OK {
             assert!(!state.is_null());
