@@ -10,6 +10,7 @@ first, whole rows, flushed). Rerunning with the same table runs exactly the case
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import itertools
 import os
@@ -67,6 +68,8 @@ def _car(fmu_bytes: bytes) -> QuarterCar:
         path.write_bytes(fmu_bytes)
         car = QuarterCar(path)
         cars[digest] = car
+        atexit.register(car.close)  # the extracted FMU goes when the worker process ends
+        atexit.register(path.unlink, missing_ok=True)
     return car
 
 

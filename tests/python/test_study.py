@@ -109,3 +109,12 @@ def test_seed_spread_of_the_reference_case_covers_the_theory(car, start):
     values = [car.summary(stop_time=200.0, roadSeed=s)["a_wb"] for s in (1, 2, 3, 4)]
     theory = linear_theory.responses(start)["a_wb"]
     assert rel(sum(values) / len(values), theory) < 0.03
+
+
+def test_cli_convergence(fmu_path, tmp_path, capsys):
+    from qcar.cli import main
+
+    assert main(["--fmu", str(fmu_path), "convergence", "--stop-time", "12", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "maxSolverStep" in text and "communication step" in text
+    assert (tmp_path / "convergence.png").stat().st_size > 0
