@@ -2,6 +2,7 @@
 # Bounded fuzzing of the C ABI with cargo-fuzz (libFuzzer + AddressSanitizer):
 #   deserialize_state  fmi2DeSerializeFMUstate on arbitrary bytes (raw, CRC-fixed, edited valid states)
 #   call_sequence      random sequences of FMI calls with random arguments on up to 3 instances
+#   fmi3_call_sequence the same through fmi3* (CS with and without Event Mode, ME), state bytes too
 # Usage: scripts/fuzz.sh [seconds per target, default 60]. Prints the cases run; exits non-zero
 # on a crash (the crashing input is in fuzz/artifacts/<target>/; add it as a regression test).
 # cargo-fuzz needs nightly features; RUSTC_BOOTSTRAP=1 enables them on the stable toolchain.
@@ -15,7 +16,7 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 cd "$root/fuzz"
 cargo fuzz build -O >/dev/null 2>&1 || cargo fuzz build -O
-for target in deserialize_state call_sequence; do
+for target in deserialize_state call_sequence fmi3_call_sequence; do
   mkdir -p "corpus/$target"
   log="$(mktemp)"
   if ! cargo fuzz run -O "$target" "corpus/$target" -- -max_total_time="$seconds" -rss_limit_mb=4096 >"$log" 2>&1; then
