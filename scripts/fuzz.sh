@@ -4,6 +4,7 @@
 #   call_sequence      random sequences of FMI calls with random arguments on up to 3 instances:
 #                      variables from the generated table, start times up to 1e300, tiny and huge
 #                      steps, edited FMU states, two threads on one instance, freed pointers
+#   fmi3_call_sequence the same through fmi3* (CS with and without Event Mode, ME), state bytes too
 # Usage: scripts/fuzz.sh [seconds per target, default 60]. Prints the cases run; exits non-zero
 # on a crash, a leak, or an input that runs longer than FUZZ_TIMEOUT seconds (default 30: one
 # call must never hang); the input is in fuzz/artifacts/<target>/; add it as a regression test.
@@ -19,7 +20,7 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 cd "$root/fuzz"
 cargo fuzz build -O >/dev/null 2>&1 || cargo fuzz build -O
-for target in deserialize_state call_sequence; do
+for target in deserialize_state call_sequence fmi3_call_sequence; do
   mkdir -p "corpus/$target"
   log="$(mktemp)"
   if ! cargo fuzz run -O "$target" "corpus/$target" -- -max_total_time="$seconds" -timeout="$timeout" -rss_limit_mb=4096 >"$log" 2>&1; then
