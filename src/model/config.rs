@@ -32,10 +32,10 @@ pub const WK_STEP_PRODUCT: f64 = 1.0;
 /// with this stiffness, and a step whose spring stiffens further is discarded with the reason.
 pub const STIFFENING_HEADROOM: f64 = 4.0;
 /// During a run the spring may stiffen until h |lambda| reaches this multiple of the
-/// product the substep was chosen for (0.45 for well damped modes: RK4's error per step on
-/// the mode stays below 2e-4 over the brief excursions near collapse); beyond it the step is
+/// product the substep was chosen for (0.3 for well damped modes: RK4's error per step on
+/// the mode stays below 2e-5 over the brief excursions near collapse); beyond it the step is
 /// discarded.
-pub const RUNTIME_STEP_PRODUCT_FACTOR: f64 = 3.0;
+pub const RUNTIME_STEP_PRODUCT_FACTOR: f64 = 2.0;
 /// Smallest damping ratio of the car's modes in contact for which lift-off is allowed: a
 /// lighter damped wheel bounces on the road almost elastically, and such bouncing is chaotic
 /// (a_wb 30 % apart between the substep and a quarter of it for k_t = 1e10 N/m), so no fixed
