@@ -144,13 +144,14 @@ def sweep_scaling(fmu: Path, worker_counts=(1, 2), counts=(10, 50), stop_times=(
 
     results = []
     with QuarterCar(fmu) as car:
-        sequential = {}
+        sequential, sequential_cpu = {}, {}
         for stop in stop_times:
             car.summary(stop_time=stop)  # warm
-            t = time.perf_counter()
+            t, cpu = time.perf_counter(), time.process_time()
             for seed in range(1, counts[-1] + 1):
                 car.summary(stop_time=stop, roadSeed=seed)
             sequential[stop] = (time.perf_counter() - t) / counts[-1]
+            sequential_cpu[stop] = (time.process_time() - cpu) / counts[-1]
     with tempfile.TemporaryDirectory() as d:
         for n in worker_counts:
             address, processes = start_cluster(n, Path(d))
@@ -158,15 +159,18 @@ def sweep_scaling(fmu: Path, worker_counts=(1, 2), counts=(10, 50), stop_times=(
                 with Client(address, timeout=60) as client:
                     client.wait_for_workers(n, timeout=60)
                 for stop in stop_times:
-                    walls = []
+                    walls, cpus = [], []
                     for count in counts:
                         table = Path(d) / f"scaling-{n}-{stop}-{count}.csv"
                         grid = {"roadSeed": list(range(1, count + 1))}
+                        cpu = cluster_cpu(processes)
                         t = time.perf_counter()
                         r = sweep(fmu, grid, table, scheduler=address, stop_time=stop, progress=False)
                         walls.append(time.perf_counter() - t)
+                        cpus.append(cluster_cpu(processes) - cpu)
                         assert r["ran"] == count and not r["failed"], r
                     per_case = (walls[1] - walls[0]) / (counts[1] - counts[0])
+                    cpu_per_case = (cpus[1] - cpus[0]) / (counts[1] - counts[0])
                     results.append(
                         {
                             "workers": n,
@@ -177,6 +181,10 @@ def sweep_scaling(fmu: Path, worker_counts=(1, 2), counts=(10, 50), stop_times=(
                             "cases_per_s": 1 / per_case,
                             "sequential_cases_per_s": 1 / sequential[stop],
                             "overhead_ms_per_case": (per_case * n - sequential[stop]) * 1e3,
+                            # CPU time of client, scheduler and workers per case beyond the
+                            # sequential CPU time per case: the cost of the cluster, whatever
+                            # else runs on the machine
+                            "overhead_cpu_ms_per_case": (cpu_per_case - sequential_cpu[stop]) * 1e3,
                         }
                     )
             finally:
@@ -184,12 +192,29 @@ def sweep_scaling(fmu: Path, worker_counts=(1, 2), counts=(10, 50), stop_times=(
     return results
 
 
+def cluster_cpu(processes) -> float:
+    """CPU seconds (user + system) used so far by this process and the cluster's process trees."""
+    import psutil
+
+    total = time.process_time()
+    for p in processes:
+        try:
+            root = psutil.Process(p.pid)
+            for proc in [root, *root.children(recursive=True)]:
+                times = proc.cpu_times()
+                total += times.user + times.system
+        except psutil.NoSuchProcess:
+            pass
+    return total
+
+
 def print_scaling(results: list[dict]):
     print("qcar sweep on a real Dask cluster (scheduler + N worker processes on this machine):")
-    head = ("workers", "case [s]", "cases", "wall [s]", "start [s]", "cases/s", "sequential", "overhead/case")
+    head = ("workers", "case [s]", "cases", "wall [s]", "start [s]", "cases/s", "sequential", "overhead", "CPU ovh.")
     print("  " + " ".join(f"{h:>10s}" for h in head))
     for r in results:
         print(
             f"  {r['workers']:10d} {r['stop_time']:10g} {r['cases']:10d} {r['wall_s']:10.2f} {r['fixed_s']:10.2f}"
-            f" {r['cases_per_s']:10.1f} {r['sequential_cases_per_s']:10.1f} {r['overhead_ms_per_case']:10.1f} ms"
+            f" {r['cases_per_s']:10.1f} {r['sequential_cases_per_s']:10.1f} {r['overhead_ms_per_case']:7.1f} ms"
+            f" {r['overhead_cpu_ms_per_case']:7.1f} ms"
         )
