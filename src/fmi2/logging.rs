@@ -7,45 +7,11 @@ use fmi::fmi2::binding::{
     fmi2Status_fmi2Fatal, fmi2Status_fmi2Warning,
 };
 
-/// The `<LogCategories>` of the model description (a test checks the two lists agree).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Category {
-    StatusWarning,
-    StatusDiscard,
-    StatusError,
-    StatusFatal,
-    Calls,
-    Solver,
-    All,
-}
+/// The `<LogCategories>` of the model description, generated from the model's source with
+/// their names (`name`, `from_name`, `ALL`).
+pub use crate::model_description::LogCategory as Category;
 
 impl Category {
-    pub const ALL: [Category; 7] = [
-        Category::StatusWarning,
-        Category::StatusDiscard,
-        Category::StatusError,
-        Category::StatusFatal,
-        Category::Calls,
-        Category::Solver,
-        Category::All,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Category::StatusWarning => "logStatusWarning",
-            Category::StatusDiscard => "logStatusDiscard",
-            Category::StatusError => "logStatusError",
-            Category::StatusFatal => "logStatusFatal",
-            Category::Calls => "logCalls",
-            Category::Solver => "logSolver",
-            Category::All => "logAll",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Category> {
-        Category::ALL.into_iter().find(|c| c.name() == name)
-    }
-
     pub fn all_names() -> String {
         Category::ALL.map(Category::name).join(", ")
     }
@@ -121,16 +87,4 @@ pub fn always_reported(status: fmi2Status) -> bool {
     status == fmi2Status_fmi2Discard
         || status == fmi2Status_fmi2Error
         || status == fmi2Status_fmi2Fatal
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model_description::LOG_CATEGORIES;
-
-    #[test]
-    fn categories_match_the_model_description() {
-        let ours: Vec<&str> = Category::ALL.iter().map(|c| c.name()).collect();
-        assert_eq!(ours, LOG_CATEGORIES);
-    }
 }
