@@ -116,6 +116,11 @@ pub fn free<M: FmuModel>(c: fmi2Component) {
         return;
     }
     live.remove(&(c as usize));
+    if live.is_empty() {
+        // An emptied B-tree keeps its root node; a static outlives dlclose, so an importer
+        // that unloads the FMU would lose that node (valgrind: definitely lost).
+        *live = BTreeSet::new();
+    }
     drop(live);
     // SAFETY: unregistered and held busy: no other call can reach it any more.
     drop(unsafe { Box::from_raw(c.cast::<Slot<M>>()) });
