@@ -102,10 +102,7 @@ def slave(md, unzipdir, info):
     made, make = _factory(lambda **kw: Slave(md, unzipdir, info=info, **kw))
     yield make
     for s in made:
-        try:
-            s.fmu.freeInstance()
-        except Exception:
-            pass
+        s.free()  # idempotent: terminates where the state allows, frees once
 
 
 @pytest.fixture
@@ -114,10 +111,7 @@ def model(md, unzipdir, info):
     made, make = _factory(lambda **kw: Model(md, unzipdir, info=info, **kw))
     yield make
     for m in made:
-        try:
-            m.fmu.freeInstance()
-        except Exception:
-            pass
+        m.free()
 
 
 @pytest.fixture(scope="session")
