@@ -180,7 +180,9 @@ def _connect(scheduler: str | None, workers: int, timeout: float):
 
     if scheduler:
         try:
-            client = Client(scheduler, timeout=timeout)
+            client = Client(scheduler, timeout=min(timeout, 10.0))
+        except ValueError as e:
+            raise QcarError(f"--scheduler {scheduler} is not a scheduler address ({e}); give tcp://HOST:PORT") from None
         except (OSError, TimeoutError) as e:
             raise WorkerError(f"cannot reach the Dask scheduler {scheduler}: {e}") from None
         try:

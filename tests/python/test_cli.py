@@ -247,6 +247,13 @@ def test_a_read_only_output_directory(fmu_path, tmp_path):
         out.chmod(0o755)
 
 
+def test_a_bad_scheduler_address_is_one_line(fmu_path, tmp_path, capsys):
+    code, out, err = run_cli(
+        capsys, "--fmu", fmu_path, "sweep", "v=10", "--scheduler", "nonsense", "--table", tmp_path / "t.csv"
+    )
+    assert code == 2 and "--scheduler nonsense is not a scheduler address" in one_error_line(err)
+
+
 def test_a_table_that_is_not_a_sweep_table_is_left_alone(fmu_path, tmp_path, capsys):
     table = tmp_path / "mine.csv"
     table.write_text("name,value\nx,1\n")
