@@ -219,14 +219,14 @@ def sweep(
     out = Table(table, columns)
     for note in out.notes:
         (on_note or print)(note)
-    other = {row.get("stopTime") for row in out.rows} - {repr(stop)}
+    other = {row.get("stopTime") or "" for row in out.rows} - {repr(stop), ""}  # "": rows of older tables
     if other:
         out.close()
         raise QcarError(
             f"{out.path} holds cases of stopTime {', '.join(sorted(other))} s, this sweep runs {stop:g} s; "
             "rerun with that --stop-time, or choose another --table"
         )
-    ok = out.done()
+    ok = out.done(lambda row: row.get("stopTime") == repr(stop))
     keyed = [(case_key({n: info.display(n, v) for n, v in c.items()}), c) for c in cases]
     todo = [(k, c) for k, c in keyed if k not in ok]
     summary = {"total": len(cases), "skipped": len(cases) - len(todo), "ran": 0, "failed": [], "notes": out.notes}

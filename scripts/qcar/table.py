@@ -94,11 +94,12 @@ class Table:
         except OSError as e:
             raise QcarError(f"cannot write {self.path}: {e.strerror}") from None
 
-    def done(self) -> set[str]:
-        """Keys of the cases whose latest row is ok."""
+    def done(self, counts=lambda row: True) -> set[str]:
+        """Keys of the cases whose latest row (of those `counts` accepts) is ok."""
         latest = {}
         for row in self.rows:
-            latest[row["case"]] = row.get("status")
+            if counts(row):
+                latest[row["case"]] = row.get("status")
         return {k for k, s in latest.items() if s == "ok"}
 
     def append(self, row: dict):

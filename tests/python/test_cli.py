@@ -298,3 +298,16 @@ def test_no_python_file_edits_sys_path():
         if "sys.path.insert" in path.read_text() and path != Path(__file__):
             offenders.append(str(path.relative_to(ROOT)))
     assert not offenders
+
+
+def test_a_table_without_stop_times_is_rerun_not_trusted(fmu_path, tmp_path, capsys):
+    # A table written before rows recorded their stopTime: its rows are not counted as done.
+    table = tmp_path / "old.csv"
+    table.write_text('case,v,a_wb,status,error\n"{""v"": 10.0}",10.0,0.5,ok,\n')
+    code, out, err = run_cli(
+        capsys, "--fmu", fmu_path, "sweep", "v=10", "--table", table, "--stop-time", 5, "--workers", 1, "--no-progress"
+    )
+    assert code == 0, err
+    assert "1 cases: 0 already in" in out and "1 run, 0 failed" in out
+    rows = pd.read_csv(table)
+    assert list(rows["status"]) == ["ok", "ok"] and rows["stopTime"].iloc[-1] == 5.0
