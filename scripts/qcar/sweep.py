@@ -180,7 +180,9 @@ def _connect(scheduler: str | None, workers: int, timeout: float):
 
     if scheduler:
         try:
-            client = Client(scheduler, timeout=timeout)
+            client = Client(scheduler, timeout=min(timeout, 10.0))
+        except ValueError as e:
+            raise QcarError(f"--scheduler {scheduler} is not a scheduler address ({e}); give tcp://HOST:PORT") from None
         except (OSError, TimeoutError) as e:
             raise WorkerError(f"cannot reach the Dask scheduler {scheduler}: {e}") from None
         try:
@@ -217,14 +219,14 @@ def sweep(
     out = Table(table, columns)
     for note in out.notes:
         (on_note or print)(note)
-    other = {row.get("stopTime") for row in out.rows} - {repr(stop)}
+    other = {row.get("stopTime") or "" for row in out.rows} - {repr(stop), ""}  # "": rows of older tables
     if other:
         out.close()
         raise QcarError(
             f"{out.path} holds cases of stopTime {', '.join(sorted(other))} s, this sweep runs {stop:g} s; "
             "rerun with that --stop-time, or choose another --table"
         )
-    ok = out.done()
+    ok = out.done(lambda row: row.get("stopTime") == repr(stop))
     keyed = [(case_key({n: info.display(n, v) for n, v in c.items()}), c) for c in cases]
     todo = [(k, c) for k, c in keyed if k not in ok]
     summary = {"total": len(cases), "skipped": len(cases) - len(todo), "ran": 0, "failed": [], "notes": out.notes}
