@@ -10,20 +10,23 @@
 /// stepCanceled never occur (fmi2DoStep runs synchronously), nor does "start, end" for a live
 /// instance.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+///
+/// The discriminants are the codes of `fmi.state` in a serialized FMU state
+/// (docs/fmu-state-format.md); they never change.
 pub enum State {
-    Instantiated,
-    InitializationMode,
+    Instantiated = 0,
+    InitializationMode = 1,
     /// Model Exchange.
-    EventMode,
+    EventMode = 7,
     /// Model Exchange.
-    ContinuousTimeMode,
+    ContinuousTimeMode = 8,
     /// Co-Simulation.
-    StepComplete,
+    StepComplete = 2,
     /// Co-Simulation.
-    StepFailed,
-    Terminated,
-    Error,
-    Fatal,
+    StepFailed = 3,
+    Terminated = 4,
+    Error = 5,
+    Fatal = 6,
 }
 
 impl State {

@@ -116,6 +116,11 @@ pub fn free<M: FmuModel>(c: fmi2Component) {
         return;
     }
     live.remove(&(c as usize));
+    if live.is_empty() {
+        // Give the set's node back too: an importer may dlclose the FMU after freeing its last
+        // instance, and nothing the FMU allocated may outlive that (the valgrind leak check).
+        *live = BTreeSet::new();
+    }
     drop(live);
     // SAFETY: unregistered and held busy: no other call can reach it any more.
     drop(unsafe { Box::from_raw(c.cast::<Slot<M>>()) });

@@ -1018,3 +1018,31 @@ fn a_call_in_progress_blocks_other_calls_and_freeing() {
         f.text()
     );
 }
+
+#[test]
+fn serialized_state_codes_never_change() {
+    // docs/fmu-state-format.md: fmi.state and fmi.kind codes.
+    let codes = [
+        (State::Instantiated, 0),
+        (State::InitializationMode, 1),
+        (State::StepComplete, 2),
+        (State::StepFailed, 3),
+        (State::Terminated, 4),
+        (State::Error, 5),
+        (State::EventMode, 7),
+        (State::ContinuousTimeMode, 8),
+    ];
+    for (state, code) in codes {
+        assert_eq!(state.code(), code, "{}", state.name());
+        assert_eq!(State::from_code(code), Some(state));
+    }
+    assert_eq!(
+        State::from_code(State::Fatal.code()),
+        None,
+        "no state is saved in Fatal"
+    );
+    assert_eq!(
+        (Kind::ModelExchange.code(), Kind::CoSimulation.code()),
+        (0, 1)
+    );
+}
