@@ -117,8 +117,8 @@ pub fn free<M: FmuModel>(c: fmi2Component) {
     }
     live.remove(&(c as usize));
     if live.is_empty() {
-        // Give the set's node back too: an importer may dlclose the FMU after freeing its last
-        // instance, and nothing the FMU allocated may outlive that (the valgrind leak check).
+        // An emptied B-tree keeps its root node; a static outlives dlclose, so an importer
+        // that unloads the FMU would lose that node (valgrind: definitely lost).
         *live = BTreeSet::new();
     }
     drop(live);
