@@ -143,88 +143,42 @@ impl Simulation {
             let mut in_window_next = t_next >= cfg.evaluation_start - eps;
             let (mut dy_end, mut now) = cfg.rhs(road_end, &y1, in_window_next).map_err(discard)?;
             let mut y1 = y1;
-            if now.acc.tyre.contact != contact0 {
-                // The wheel left or met the road inside the substep: the right-hand side has a
-                // kink there, so the substep ends at the crossing of the contact indicator
-                // F_s + F_t (Illinois regula falsi on the substep's length) and RK4 keeps its
-                // order on both sides.
-                let rk4 = |s: f64| -> Result<State, AirSpringError> {
-                    let (mid, end) = (
-                        cfg.road_at(t + s / 2.0, external),
-                        cfg.road_at(t + s, external),
-                    );
-                    let (k2, _) = cfg.rhs(mid, &(y0 + k1 * (s / 2.0)), in_window)?;
-                    let (k3, _) = cfg.rhs(mid, &(y0 + k2 * (s / 2.0)), in_window)?;
-                    let (k4, _) = cfg.rhs(end, &(y0 + k3 * s), in_window)?;
-                    Ok(y0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (s / 6.0))
-                };
-                let tyre = &cfg.car.tyre;
-                let indicator =
-                    |y: &State, r: RoadPoint| tyre.contact_indicator(r.q - y[Z_U], r.dq - y[VZ_U]);
-                let (mut lo, mut hi) = (0.0, step);
-                let (mut g_lo, mut g_hi) = (indicator(&y0, road_start), indicator(&y1, road_end));
-                let mut side = 0;
-                for _ in 0..60 {
-                    if hi - lo <= 1e-9 * step || g_hi == g_lo {
-                        break;
-                    }
-                    let mut s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
-                    if !(s > lo && s < hi) {
-                        s = 0.5 * (lo + hi);
-                    }
-                    let g = indicator(&rk4(s).map_err(discard)?, cfg.road_at(t + s, external));
-                    if (g > 0.0) == (g_lo > 0.0) {
-                        (lo, g_lo) = (s, g);
-                        if side == -1 {
-                            g_hi *= 0.5;
-                        }
-                        side = -1;
-                    } else {
-                        (hi, g_hi) = (s, g);
-                        if side == 1 {
-                            g_lo *= 0.5;
-                        }
-                        side = 1;
-                    }
-                }
-                // The first length on the new side, never a vanishing substep.
-                let s = hi.max((1e-6 * cfg.substep).min(step));
-                if s < step {
-                    step = s;
-                    t_next = t + s;
-                    hits_boundary = false;
-                    y1 = rk4(s).map_err(discard)?;
-                    in_window_next = t_next >= cfg.evaluation_start - eps;
-                    (dy_end, now) = cfg
-                        .rhs(cfg.road_at(t_next, external), &y1, in_window_next)
-                        .map_err(discard)?;
-                }
+            if now.acc.tyre.contact != contact0
+                && let Some(crossing) = locate_contact_change(
+                    cfg,
+                    external,
+                    Substep {
+                        t,
+                        step,
+                        y0,
+                        k1,
+                        in_window,
+                        road_start,
+                        road_end,
+                    },
+                    &y1,
+                )
+                .map_err(discard)?
+            {
+                step = crossing.step;
+                t_next = t + step;
+                hits_boundary = false;
+                y1 = crossing.y;
+                in_window_next = t_next >= cfg.evaluation_start - eps;
+                (dy_end, now) = cfg
+                    .rhs(cfg.road_at(t_next, external), &y1, in_window_next)
+                    .map_err(discard)?;
             }
             // The substep was chosen for the spring's stiffness near design height; a spring
-            // that stiffened beyond what it resolves would give unconverged numbers.
-            let stroke = y1[Z_S] - y1[Z_U];
-            let k_air = cfg.car.air_spring.stiffness_at(stroke, now.acc.pressure);
-            if k_air > cfg.k_air_limit {
+            // that stiffened beyond what it resolves would give unconverged numbers (the
+            // linear spring's limit is infinite).
+            if cfg.k_air_limit.is_finite() {
+                let stroke = y1[Z_S] - y1[Z_U];
                 let spring = &cfg.car.air_spring;
-                let volume = spring.volume(stroke);
-                let what = if volume < 0.5 * spring.v_0 {
-                    format!(
-                        "air-spring volume collapsed to V_e = {volume:.4e} m3 ({:.0} % of V_0; bump stops \
-                         are not modelled)",
-                        100.0 * volume / spring.v_0
-                    )
-                } else {
-                    format!("the air spring stiffened (V_e = {volume:.4e} m3)")
-                };
-                return Err(ModelError::Discard {
-                    message: format!(
-                        "{what}: at z_susp = {stroke:.6} m its stiffness k_air = {k_air:.4e} N/m is \
-                         beyond what substeps of {:.3e} s resolve (k_air <= {:.4e} N/m); lower \
-                         maxSolverStep to go on",
-                        cfg.substep, cfg.k_air_limit
-                    ),
-                    last_successful_time: t,
-                });
+                if spring.stiffer_than(stroke, now.acc.pressure, cfg.k_air_limit) {
+                    let k_air = spring.stiffness_at(stroke, now.acc.pressure);
+                    return Err(stiffened(cfg, stroke, k_air, t));
+                }
             }
             self.cache = Some(Evaluation {
                 time: t_next,
@@ -246,5 +200,118 @@ impl Simulation {
             substeps += 1;
         }
         Ok(substeps)
+    }
+}
+
+/// One RK4 substep's fixed data: its start, length, first stage and roads.
+struct Substep {
+    t: f64,
+    step: f64,
+    y0: State,
+    k1: State,
+    in_window: bool,
+    road_start: RoadPoint,
+    road_end: RoadPoint,
+}
+
+/// Where the substep ends instead.
+struct Crossing {
+    step: f64,
+    y: State,
+}
+
+/// The wheel left or met the road inside the substep: the right-hand side has a kink there, so
+/// the substep ends at the crossing of the contact indicator F_s + F_t (Illinois regula falsi on
+/// the substep's length) and RK4 keeps its order on both sides. `None` if the crossing is the
+/// substep's end. Cold: lift-off is rare, and the hot loop stays small.
+#[cold]
+#[inline(never)]
+fn locate_contact_change(
+    cfg: &Config,
+    external: &ExternalRoad,
+    sub: Substep,
+    y1: &State,
+) -> Result<Option<Crossing>, AirSpringError> {
+    let Substep {
+        t,
+        step,
+        y0,
+        k1,
+        in_window,
+        road_start,
+        road_end,
+    } = sub;
+    let rk4 = |s: f64| -> Result<State, AirSpringError> {
+        let (mid, end) = (
+            cfg.road_at(t + s / 2.0, external),
+            cfg.road_at(t + s, external),
+        );
+        let (k2, _) = cfg.rhs(mid, &(y0 + k1 * (s / 2.0)), in_window)?;
+        let (k3, _) = cfg.rhs(mid, &(y0 + k2 * (s / 2.0)), in_window)?;
+        let (k4, _) = cfg.rhs(end, &(y0 + k3 * s), in_window)?;
+        Ok(y0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (s / 6.0))
+    };
+    let tyre = &cfg.car.tyre;
+    let indicator = |y: &State, r: RoadPoint| tyre.contact_indicator(r.q - y[Z_U], r.dq - y[VZ_U]);
+    let (mut lo, mut hi) = (0.0, step);
+    let (mut g_lo, mut g_hi) = (indicator(&y0, road_start), indicator(y1, road_end));
+    let mut side = 0;
+    for _ in 0..60 {
+        if hi - lo <= 1e-9 * step || g_hi == g_lo {
+            break;
+        }
+        let mut s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
+        if !(s > lo && s < hi) {
+            s = 0.5 * (lo + hi);
+        }
+        let g = indicator(&rk4(s)?, cfg.road_at(t + s, external));
+        if (g > 0.0) == (g_lo > 0.0) {
+            (lo, g_lo) = (s, g);
+            if side == -1 {
+                g_hi *= 0.5;
+            }
+            side = -1;
+        } else {
+            (hi, g_hi) = (s, g);
+            if side == 1 {
+                g_lo *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    // The first length on the new side, never a vanishing substep.
+    let s = hi.max((1e-6 * cfg.substep).min(step));
+    if s < step {
+        Ok(Some(Crossing {
+            step: s,
+            y: rk4(s)?,
+        }))
+    } else {
+        Ok(None)
+    }
+}
+
+/// The Discard of a spring that stiffened beyond what the substep resolves.
+#[cold]
+#[inline(never)]
+fn stiffened(cfg: &Config, stroke: f64, k_air: f64, t: f64) -> ModelError {
+    let spring = &cfg.car.air_spring;
+    let volume = spring.volume(stroke);
+    let what = if volume < 0.5 * spring.v_0 {
+        format!(
+            "air-spring volume collapsed to V_e = {volume:.4e} m3 ({:.0} % of V_0; bump stops are \
+             not modelled)",
+            100.0 * volume / spring.v_0
+        )
+    } else {
+        format!("the air spring stiffened (V_e = {volume:.4e} m3)")
+    };
+    ModelError::Discard {
+        message: format!(
+            "{what}: at z_susp = {stroke:.6} m its stiffness k_air = {k_air:.4e} N/m is beyond \
+             what substeps of {:.3e} s resolve (k_air <= {:.4e} N/m); lower maxSolverStep to go on",
+            cfg.substep, cfg.k_air_limit
+        ),
+        last_successful_time: t,
     }
 }

@@ -160,6 +160,21 @@ impl AirSpring {
         })
     }
 
+    /// Whether the stiffness at stroke `z` and absolute pressure `pressure` exceeds `limit`,
+    /// for a stroke inside the bag's domain (V_e > 0), without a division: the solver asks
+    /// after every substep.
+    #[inline]
+    pub fn stiffer_than(&self, z: f64, pressure: f64, limit: f64) -> bool {
+        match self.kind {
+            AirSpringKind::Nonlinear => {
+                let (volume, area) = (self.volume(z), self.a_0 - self.beta * z);
+                self.n * pressure * self.alpha * area + (pressure - self.p_a) * self.beta * volume
+                    > limit * volume
+            }
+            AirSpringKind::Linear => self.design_height_stiffness() > limit,
+        }
+    }
+
     /// Stiffness -dF/dz at stroke `z` for absolute pressure `pressure` there (eq. 7), without
     /// the domain checks of [`AirSpring::state_at`]: what the solver watches after each
     /// substep. The linear spring's is `k_air0` everywhere.
@@ -431,6 +446,18 @@ mod tests {
             "{e:?}"
         );
         assert!(e.to_string().contains("V_0 / (n alpha)"), "{e}");
+    }
+
+    #[test]
+    fn stiffer_than_is_the_stiffness_compared() {
+        for beta in [0.0, 0.08, -0.1] {
+            let s = paper_spring(AirSpringKind::Nonlinear, beta);
+            for z in [-0.2, -0.03, 0.0, 0.1] {
+                let st = s.evaluate(z).unwrap();
+                assert!(s.stiffer_than(z, st.pressure, 0.999 * st.stiffness));
+                assert!(!s.stiffer_than(z, st.pressure, 1.001 * st.stiffness));
+            }
+        }
     }
 
     #[test]
