@@ -368,6 +368,21 @@ fn choose_substep(
             car.air_spring.p_static, car.air_spring.alpha, car.air_spring.beta
         )
     })?;
+    require(
+        car.modes(k_air0, true)
+            .iter()
+            .chain(car.modes(k_air0, false).iter())
+            .all(|l| l.re.is_finite() && l.im.is_finite()),
+        || {
+            format!(
+                "the linearised car's modes cannot be computed ({}): the parameters are too extreme together",
+                format_args!(
+                    "m_s = {} kg, m_u = {} kg, c = {} N.s/m, k_air0 = {k_air0:e} N/m, k_t = {} N/m, c_t = {} N.s/m",
+                    car.m_s, car.m_u, car.c, car.tyre.k_t, car.tyre.c_t
+                )
+            )
+        },
+    )?;
     let growing = car
         .modes(k_air0, true)
         .into_iter()

@@ -112,15 +112,35 @@ impl QuarterCar {
 
     /// Eigenvalues (1/s) of [`QuarterCar::linearisation`]: the car's modes for a spring
     /// stiffness `k_air`, with the tyre in contact or the wheel in the air.
+    /// NaN where the eigenvalue problem cannot be solved (a non-finite matrix, or a Schur
+    /// iteration that does not converge for extreme scales): never a loop without end.
     pub fn modes(&self, k_air: f64, contact: bool) -> [Complex<f64>; 4] {
-        let eig = self.linearisation(k_air, contact).complex_eigenvalues();
-        [eig[0], eig[1], eig[2], eig[3]]
+        let a = self.linearisation(k_air, contact);
+        let failed = [Complex::new(f64::NAN, f64::NAN); 4];
+        if !a.iter().all(|v| v.is_finite()) {
+            return failed;
+        }
+        match nalgebra::linalg::Schur::try_new(a, f64::EPSILON, 10_000) {
+            Some(schur) => {
+                let eig = schur.complex_eigenvalues();
+                [eig[0], eig[1], eig[2], eig[3]]
+            }
+            None => failed,
+        }
     }
 
     /// The largest modulus of the car's modes, in contact and in the air, 1/s: an explicit
     /// integrator's step must be small against its inverse.
     pub fn fastest_rate(&self, k_air: f64) -> f64 {
-        self.all_modes(k_air).map(|l| l.norm()).fold(0.0, f64::max)
+        self.all_modes(k_air)
+            .map(|l| l.norm())
+            .fold(0.0, |a: f64, b: f64| {
+                if a.is_nan() || b.is_nan() {
+                    f64::NAN
+                } else {
+                    a.max(b)
+                }
+            })
     }
 
     /// The modes in contact and in the air.
@@ -254,6 +274,15 @@ mod tests {
         assert_eq!(car.fastest_rate(k), im[3].max(top));
         // A negative spring stiffness makes the equilibrium unstable: a mode with Re > 0.
         assert!(car.modes(-k, true).iter().any(|l| l.re > 0.0));
+    }
+
+    #[test]
+    fn modes_of_an_unsolvable_linearisation_are_nan_not_a_hang() {
+        let mut car = paper_car(AirSpringKind::Nonlinear);
+        car.m_u = f64::MIN_POSITIVE;
+        let k = car.air_spring.design_height_stiffness();
+        assert!(car.modes(k, true).iter().all(|l| l.re.is_nan()));
+        assert!(car.fastest_rate(k).is_nan());
     }
 
     #[test]
