@@ -54,8 +54,6 @@ fn start_time(u: &mut Unstructured) -> Result<f64> {
     Ok(if u.ratio(3, 4)? { STARTS[u.choose_index(STARTS.len())?] } else { real(u)? })
 }
 
-/// Whether `step` draws huge steps (1e6 s and more), which must be refused or cut promptly.
-const HUGE_STEPS: bool = false;
 
 /// A communication step: mostly ordinary (one run stays short), sometimes tiny or huge.
 fn step(u: &mut Unstructured) -> Result<f64> {
@@ -63,8 +61,8 @@ fn step(u: &mut Unstructured) -> Result<f64> {
     const HUGE: [f64; 6] = [1e6, 1e9, 1e300, f64::MAX, f64::INFINITY, f64::NAN];
     Ok(match u.int_in_range(0..=7)? {
         0 => TINY[u.choose_index(TINY.len())?],
-        // Huge steps wait for the model's bound on the work of one call (issue 13).
-        1 if HUGE_STEPS => HUGE[u.choose_index(HUGE.len())?],
+        // Huge steps must be refused or cut promptly (issue 13: 1e300 never returned).
+        1 => HUGE[u.choose_index(HUGE.len())?],
         2 => real(u)?.clamp(-1.0, 0.2),
         _ => u.int_in_range(1..=200)? as f64 * 1e-3,
     })

@@ -1046,3 +1046,39 @@ fn serialized_state_codes_never_change() {
         (0, 1)
     );
 }
+
+#[test]
+fn every_step_size_returns_with_a_status() {
+    // Issue 13: fmi2DoStep(0, 1e300) never returned. Huge steps are refused or cut, tiny ones
+    // are answered; none hangs, and none returns fmi2OK with a time that did not advance.
+    for start in [0.0, 1.7e9] {
+        for h in [1e300, f64::MAX, 1e9, 1e6, 5e-324, 1e-300] {
+            let f = Fmu::external(Kind::CoSimulation);
+            assert_eq!(
+                unsafe { fmi2SetupExperiment(f.c, 0, 0.0, start, 0, 0.0) },
+                OK
+            );
+            assert_eq!(unsafe { fmi2EnterInitializationMode(f.c) }, OK);
+            assert_eq!(
+                unsafe { fmi2ExitInitializationMode(f.c) },
+                OK,
+                "{}",
+                f.text()
+            );
+            let status = unsafe { fmi2DoStep(f.c, start, h, 1) };
+            let mut t = f64::NAN;
+            unsafe { fmi2GetRealStatus(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) };
+            if status == OK {
+                assert!(
+                    t > start || start + h == start,
+                    "start {start}, h {h}: t = {t}"
+                );
+            } else {
+                assert!(
+                    !f.text().is_empty(),
+                    "start {start}, h {h}: status {status} without a message"
+                );
+            }
+        }
+    }
+}
