@@ -142,11 +142,16 @@ def test_two_threads_stepping_one_instance_never_corrupt_it(lib, raw):
     status, a_wb = r.get_real("a_wb")
     assert status == OK and a_wb == a_wb  # finite, not NaN
     assert done["steps"] + done["refused"] == 4000
-    assert done["steps"] >= 2000, done
+    # How many calls win the race depends on the scheduler (a call with a time the other thread
+    # has just moved past is refused as well as one that finds the instance busy): only progress
+    # is certain, not a count.
+    assert done["steps"] > 0, done
     # Refused calls left no trace: the time reached is exactly the successful steps.
     out = (c_double * 1)()
     assert lib.fmi2GetRealStatus(r.c, 2, out) == OK  # fmi2LastSuccessfulTime
     assert out[0] == pytest.approx(clock[0], abs=1e-9)
+    # And the instance goes on from there.
+    assert lib.fmi2DoStep(r.c, clock[0], 0.001, 1) == OK
 
 
 def test_freed_foreign_and_shifted_pointers_are_refused_unread(lib, md, raw):
