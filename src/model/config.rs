@@ -10,6 +10,8 @@ use crate::road::{self, RoadProfile, RoadSpec};
 
 use super::ModelError;
 
+/// Least compression travel V_0 / alpha of the air bag, m (see `validate`).
+const MIN_BAG_TRAVEL: f64 = 0.01;
 /// Largest allowed `maxSolverStep` times the highest excitation frequency `v n_max`: the RK4
 /// Wk filter keeps Table 3 within 1 % for f h <= 0.1 (see `comfort` tests), so the road's
 /// content must stay inside that range.
@@ -128,6 +130,20 @@ pub(super) fn validate(p: &Parameters) -> Result<(), ModelError> {
             p.n_max, p.n_min
         )
     })?;
+    // V_e = V_0 + alpha z (eq. 9 with the physical sign) empties the bag after V_0 / alpha of
+    // compression. A bag with less than 1 cm of travel is no air spring, and there the substep
+    // rule no longer resolves the spring's stiffening (the box tests in model::tests stop there).
+    if p.alpha > 0.0 {
+        let travel = p.V_0 / p.alpha;
+        require(travel >= MIN_BAG_TRAVEL, || {
+            format!(
+                "V_0 / alpha = {travel:.3e} m is the compression that empties the air bag \
+                 (V_0 = {} m3, alpha = {} m2); it must be at least {MIN_BAG_TRAVEL} m: \
+                 raise V_0 or lower alpha",
+                p.V_0, p.alpha
+            )
+        })?;
+    }
     if p.roadSource == RoadSource::Internal {
         let product = p.v * p.n_max * p.maxSolverStep;
         require(product <= MAX_EXCITATION_STEP_PRODUCT, || {

@@ -443,8 +443,9 @@ mod properties {
         })]
 
         /// Across the declared parameter box (scale parameters log-uniform over their declared
-        /// range; k_t up to 1e9 N/m and bags with at least 1 cm of compression travel V_0 /
-        /// alpha, the corners beyond are open, see docs/status.md): initialization refuses with a reason, or every step is fmi2OK with
+        /// range, up to k_t = 1e10 N/m; alpha over [0, 2 A_0], so bags with less than 1 cm of
+        /// compression travel V_0 / alpha are drawn too, and must be refused): initialization
+        /// refuses with a reason, or every step is fmi2OK with
         /// finite outputs and the statistics within 0.1 % of the run at a quarter of the
         /// substep, or a step is a Discard that leaves finite outputs behind.
         #[test]
@@ -462,7 +463,7 @@ mod properties {
             (p.m_s, p.m_u, p.c, p.k_t, p.c_t, p.p_a, p.p_0, p.V_0, p.A_0) =
                 (m_s, m_u, c, k_t, c_t, p_a, p_0, v_0, a_0);
             (p.alpha, p.beta, p.n, p.g, p.v, p.maxSolverStep) =
-                ((alpha_ratio * a_0).min(100.0 * v_0).min(10.0), beta, n, g, v, step);
+                ((alpha_ratio * a_0).min(10.0), beta, n, g, v, step);
             p.roadClass = road_class(class);
             p.tyreLiftOff = lift_off;
             p.levelling = levelling;

@@ -144,3 +144,12 @@ def test_the_largest_double_is_refused_when_set(slave):
         with pytest.raises(FMICallException):
             s.set(**{name: np.finfo(float).max})
         assert f"{name} = " in s.log.text() and "out of range" in s.log.text()
+
+
+def test_a_bag_with_less_than_1_cm_of_travel_is_refused(slave):
+    # V_0 / alpha = 1e-4 / 0.0906 = 1.1 mm of compression empties the bag: no air spring.
+    s = slave(logging_on=True)
+    with pytest.raises(FMICallException):
+        s.start(stop_time=1.0, V_0=1e-4)
+    assert "empties the air bag" in s.log.text(), s.log.text()
+    slave().start(stop_time=1.0, V_0=1e-4, alpha=0.005)  # 2 cm of travel: accepted
