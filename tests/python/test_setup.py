@@ -93,9 +93,9 @@ def setup_env(bindir: Path, sysroot: Path) -> dict:
     return env
 
 
-@pytest.mark.skipif(os.geteuid() != 0, reason="setup.sh installs with apt-get as root (sudo otherwise)")
-def test_setup_installs_libclang_dev_on_a_stock_machine(tmp_path):
-    sysroot = tree(tmp_path / "root", *STOCK)
+def run_setup(tmp_path: Path, *files: str) -> tuple[subprocess.CompletedProcess, Path, Path]:
+    """setup.sh on a fake tree holding `files`, with the fake apt-get: (process, log, tree)."""
+    sysroot = tree(tmp_path / "root", *files)
     bindir, log = fake_apt(tmp_path, sysroot)
     proc = subprocess.run(
         ["bash", str(ROOT / "scripts" / "setup.sh")],
@@ -105,6 +105,12 @@ def test_setup_installs_libclang_dev_on_a_stock_machine(tmp_path):
         env=setup_env(bindir, sysroot),
         timeout=300,
     )
+    return proc, log, sysroot
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="setup.sh installs with apt-get as root (sudo otherwise)")
+def test_setup_installs_libclang_dev_on_a_stock_machine(tmp_path):
+    proc, log, sysroot = run_setup(tmp_path, *STOCK)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "installing libclang-dev" in proc.stdout
     assert "libclang-dev" in log.read_text()
@@ -113,15 +119,6 @@ def test_setup_installs_libclang_dev_on_a_stock_machine(tmp_path):
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="setup.sh installs with apt-get as root (sudo otherwise)")
 def test_setup_leaves_a_machine_with_libclang_alone(tmp_path):
-    sysroot = tree(tmp_path / "root", *STOCK, "/usr/lib/llvm-14/lib/libclang-14.so.1")
-    bindir, log = fake_apt(tmp_path, sysroot)
-    proc = subprocess.run(
-        ["bash", str(ROOT / "scripts" / "setup.sh")],
-        check=False,
-        capture_output=True,
-        text=True,
-        env=setup_env(bindir, sysroot),
-        timeout=300,
-    )
+    proc, log, _ = run_setup(tmp_path, *STOCK, "/usr/lib/llvm-14/lib/libclang-14.so.1")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert not log.exists() or "libclang" not in log.read_text()
