@@ -377,12 +377,16 @@ impl<M: FmuModel> Instance<M> {
             refuse!("communicationStepSize = {h} is invalid: it must be finite and > 0");
         }
         match self.model.do_step(current, h) {
-            Ok(note) => {
+            Ok(substeps) => {
                 if self.is_enabled(Category::Solver) {
                     self.log(
                         OK,
                         Category::Solver,
-                        &format!("{}: {note}", Call::DoStep.name()),
+                        &format!(
+                            "{}: t = {current} s to {} s in {substeps} RK4 substeps",
+                            Call::DoStep.name(),
+                            current + h
+                        ),
                     );
                 }
                 Ok(())

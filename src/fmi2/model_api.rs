@@ -68,9 +68,11 @@ pub trait FmuModel: Clone + Send + 'static {
     fn refresh_outputs(&mut self) -> Result<(), Error>;
 
     /// Co-Simulation: one communication step of `h` from `current` (which must be the
-    /// model's time within the model's tolerance; `h` is finite and > 0). Returns a note for
-    /// the solver log; a Discard message says where the step was cut.
-    fn do_step(&mut self, current: f64, h: f64) -> Result<String, Error>;
+    /// model's time within the model's tolerance; `h` is finite and > 0). Returns the number
+    /// of solver substeps it took, for the solver log (a count, not a text: formatting a note
+    /// on every step cost more than the step itself); a Discard message says where the step
+    /// was cut.
+    fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error>;
     /// Co-Simulation: the `order`-th time derivatives of inputs over the next step, all or none.
     fn set_input_derivatives(
         &mut self,

@@ -190,14 +190,11 @@ impl FmuModel for Model {
         Ok(Model::refresh_outputs(self)?)
     }
 
-    fn do_step(&mut self, current: f64, h: f64) -> Result<String, Error> {
+    fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error> {
         // The model checks the communication point (an absolute tolerance tied to the
         // substep), the work of one call and the clock's resolution.
         match Model::do_step_at(self, current, h) {
-            Ok(substeps) => Ok(format!(
-                "t = {current} s to {} s in {substeps} RK4 substeps",
-                current + h
-            )),
+            Ok(substeps) => Ok(substeps),
             Err(ModelError::Discard {
                 message,
                 last_successful_time,
