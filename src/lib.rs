@@ -3,10 +3,12 @@
 //! Layers, as in the Modelica Reference FMUs: pure physics ([`physics`]), the road
 //! ([`road`]), the ISO 2631-1 / DLC evaluation ([`comfort`]), the model that ties them to the
 //! variable table and integrates them ([`model`]), and the FMI ABI ([`fmi2`]), which holds the
-//! state machine and does no physics. Only [`fmi2`] contains `unsafe`.
+//! state machine and does no physics. Only the FMI layers ([`fmi2`], [`fmi3`], and their shared
+//! C-argument helpers) contain `unsafe`.
 
 #![deny(unsafe_op_in_unsafe_fn)]
 
+mod c_args;
 pub mod comfort;
 pub mod fmi2;
 pub mod fmi3;

@@ -7,7 +7,7 @@
 //! 3. runs the body, catching a panic (a bug, never an expected path) as fmi2Fatal,
 //! 4. turns the body's [`Error`] into its status and one log line.
 
-use std::ffi::{CStr, c_char};
+use std::ffi::c_char;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 
@@ -26,6 +26,7 @@ use super::instance::{Header, Instance};
 use super::logging::{self, Category};
 use super::model_api::{FmuModel, Scalar};
 use super::registry::{self, Refusal};
+use crate::c_args::{slice, slice_mut, string};
 use crate::model_description::BaseType;
 
 /// The model this binary exports. A second model is a second crate (or cargo feature) that
@@ -89,49 +90,6 @@ fn guard(
             );
             FATAL
         }
-    }
-}
-
-/// A slice from a C array, `None` if it is null while `n > 0`.
-///
-/// # Safety
-/// `ptr` must point to `n` valid elements if not null.
-unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        Some(&[])
-    } else if ptr.is_null() {
-        None
-    } else {
-        // SAFETY: caller guarantees `n` valid elements.
-        Some(unsafe { std::slice::from_raw_parts(ptr, n) })
-    }
-}
-
-/// A mutable slice from a C array, `None` if it is null while `n > 0`.
-///
-/// # Safety
-/// `ptr` must point to `n` valid, writable elements if not null.
-unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if ptr.is_null() {
-        None
-    } else {
-        // SAFETY: caller guarantees `n` valid elements.
-        Some(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
-    }
-}
-
-/// An owned string from a C string; `None` for null, `Some(Err)` for invalid UTF-8.
-///
-/// # Safety
-/// `s` must be null or a NUL-terminated string.
-unsafe fn string(s: fmi2String) -> Option<Result<String, std::str::Utf8Error>> {
-    if s.is_null() {
-        None
-    } else {
-        // SAFETY: caller guarantees NUL termination.
-        Some(unsafe { CStr::from_ptr(s) }.to_str().map(str::to_owned))
     }
 }
 

@@ -20,7 +20,7 @@
 mod instance;
 pub mod model_description;
 
-use std::ffi::{CStr, c_char, c_void};
+use std::ffi::{c_char, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 
@@ -34,6 +34,7 @@ use fmi::fmi3::binding::{
 pub use instance::{Instance, Kind, STANDARD, State};
 use instance::{Type3, call_logger};
 
+use crate::c_args::{slice, slice_mut, string};
 use crate::fmi2::model_api::Scalar;
 use crate::model_description::GUID;
 use model_description::EVENT_INDICATORS;
@@ -61,45 +62,6 @@ fn guard(
         Err(_) => instance.fatal(&format!(
             "{function}: internal error (panic); the instance is unusable"
         )),
-    }
-}
-
-/// A slice from a C array, `None` if it is null while `n > 0`.
-///
-/// # Safety
-/// `ptr` must point to `n` valid elements if not null.
-unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        Some(&[])
-    } else if ptr.is_null() {
-        None
-    } else {
-        // SAFETY: caller guarantees `n` valid elements.
-        Some(unsafe { std::slice::from_raw_parts(ptr, n) })
-    }
-}
-
-/// # Safety
-/// `ptr` must point to `n` valid, writable elements if not null.
-unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if ptr.is_null() {
-        None
-    } else {
-        // SAFETY: caller guarantees `n` valid elements.
-        Some(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
-    }
-}
-
-/// # Safety
-/// `s` must be null or a NUL-terminated string.
-unsafe fn string(s: fmi3String) -> Option<Result<String, std::str::Utf8Error>> {
-    if s.is_null() {
-        None
-    } else {
-        // SAFETY: caller guarantees NUL termination.
-        Some(unsafe { CStr::from_ptr(s) }.to_str().map(str::to_owned))
     }
 }
 
