@@ -87,7 +87,7 @@ impl Kind {
 
     /// The columns of this kind's table, in the standard's order (Fatal last; no call is
     /// allowed there).
-    pub fn states(self) -> [State; 7] {
+    pub const fn states(self) -> [State; 7] {
         match self {
             Kind::ModelExchange => [
                 State::Instantiated,
@@ -112,7 +112,7 @@ impl Kind {
 
     /// The position of `state` in [`Self::states`] (one match, on every call's path).
     #[inline]
-    pub fn column(self, state: State) -> Option<usize> {
+    pub const fn column(self, state: State) -> Option<usize> {
         match (self, state) {
             (_, State::Instantiated) => Some(0),
             (_, State::InitializationMode) => Some(1),
@@ -197,7 +197,7 @@ pub enum Cell {
 impl Cell {
     /// Whether the call may proceed at all (a condition is then checked per variable).
     #[inline]
-    pub fn admits_call(self, has_continuous_states: bool) -> bool {
+    pub const fn admits_call(self, has_continuous_states: bool) -> bool {
         match self {
             Cell::No => false,
             Cell::Yes => true,
@@ -244,7 +244,7 @@ macro_rules! calls {
 
             /// The cells for `kind`, in the order of [`Kind::states`] without Fatal.
             #[inline]
-            pub fn row(self, kind: Kind) -> [Cell; 6] {
+            pub const fn row(self, kind: Kind) -> [Cell; 6] {
                 match (self, kind) {
                     $(
                         (Call::$call, Kind::ModelExchange) => [$($me),*],
@@ -353,6 +353,36 @@ impl Call {
         }
     }
 
+    /// Whether the table admits the call in `state` (what [`Self::cell`] and
+    /// [`Cell::admits_call`] say), in one load and one bit test: the guard asks this on every
+    /// call.
+    #[inline(always)]
+    pub fn admits(self, kind: Kind, state: State, has_continuous_states: bool) -> bool {
+        let mask = ADMITTED
+            .get(self as usize)
+            .and_then(|by_kind| by_kind.get(kind as usize))
+            .and_then(|by_states| by_states.get(usize::from(has_continuous_states)))
+            .copied()
+            .unwrap_or(0);
+        mask >> (state as u16) & 1 != 0
+    }
+
+    /// The states (bit `state as u16`) in which the table admits the call for `kind`.
+    #[allow(clippy::indexing_slicing)] // const evaluation: out of bounds fails the build
+    const fn admitted_states(self, kind: Kind, has_continuous_states: bool) -> u16 {
+        let states = kind.states();
+        let row = self.row(kind);
+        let mut mask = 0;
+        let mut i = 0;
+        while i < row.len() {
+            if row[i].admits_call(has_continuous_states) {
+                mask |= 1 << states[i] as u16;
+            }
+            i += 1;
+        }
+        mask
+    }
+
     /// Whether the standard defines the function for this kind at all (it has a cell that is
     /// not empty, or it is one of the kind's own functions that never applies here).
     pub fn belongs_to(self, kind: Kind) -> bool {
@@ -383,9 +413,49 @@ impl Call {
     }
 }
 
+/// [`Call::admitted_states`] of every call, by call, kind (`Kind as usize`) and whether the
+/// model has continuous states, computed at compile time.
+#[allow(clippy::indexing_slicing)] // const evaluation: out of bounds fails the build
+static ADMITTED: [[[u16; 2]; 2]; Call::ALL.len()] = {
+    let mut table = [[[0; 2]; 2]; Call::ALL.len()];
+    let mut i = 0;
+    while i < Call::ALL.len() {
+        let call = Call::ALL[i];
+        let kinds = [Kind::ModelExchange, Kind::CoSimulation];
+        let mut k = 0;
+        while k < kinds.len() {
+            let kind = kinds[k];
+            table[call as usize][kind as usize] = [
+                call.admitted_states(kind, false),
+                call.admitted_states(kind, true),
+            ];
+            k += 1;
+        }
+        i += 1;
+    }
+    table
+};
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_admitted_bits_are_the_cells_of_the_table() {
+        for &call in Call::ALL {
+            for kind in [Kind::ModelExchange, Kind::CoSimulation] {
+                for state in ALL_STATES {
+                    for has_states in [false, true] {
+                        assert_eq!(
+                            call.admits(kind, state, has_states),
+                            call.cell(kind, state).admits_call(has_states),
+                            "{call:?} {kind:?} {state:?} {has_states}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn the_column_of_a_state_is_its_position_in_the_kinds_states() {

@@ -1,17 +1,16 @@
 //! The exported `fmi2*` functions, shared by every model this binary serves (the quarter car
 //! and the vehicle body: one cdylib, shipped in each model's FMU under that model's
 //! modelIdentifier). `fmi2Instantiate` picks the model by the GUID the importer passes; every
-//! other call looks up the model of its component pointer in the registry (`dispatch!`) and
-//! runs the generic code for that model. Each one names its [`Call`] once and hands a closure
-//! to [`guard`], which
-//! 1. finds the instance in the registry as an instance of that model (an unknown pointer is
-//!    refused without being read) and takes its busy flag (a concurrent call is refused),
+//! other call takes its component pointer's busy flag in the registry, which also yields the
+//! model (`dispatch!`: an unknown pointer is refused without being read, a concurrent call is
+//! refused), and runs the generic code for that model. Each one names its [`Call`] once and
+//! hands a closure to [`guard`], which
+//! 1. logs the call if logCalls is on,
 //! 2. checks the state table (and initializes the model in Initialization Mode for calls that
 //!    evaluate it),
 //! 3. runs the body, catching a panic (a bug, never an expected path) as fmi2Fatal,
 //! 4. turns the body's [`Error`] into its status and one log line.
 
-use std::any::TypeId;
 use std::ffi::c_char;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
@@ -30,7 +29,7 @@ use super::error::{Error, refuse};
 use super::instance::{Header, Instance};
 use super::logging::{self, Category};
 use super::model_api::{FmuModel, Scalar};
-use super::registry::{self, Refusal};
+use super::registry::{self, Lease, Refusal, Tagged};
 use crate::c_args::{slice, slice_mut, string};
 use crate::model_description::BaseType;
 
@@ -39,30 +38,59 @@ type QuarterCar = crate::model::Model;
 /// The vehicle body (`modelDescription/vehicle_body.xml`).
 type VehicleBody = crate::body::BodyModel;
 
-/// Runs `guard::<M>(c, call, body)` with `M` the model `c` was instantiated as: the body is
-/// written once, generically, and compiled for each model. A pointer that is no live instance
-/// is refused unread (fmi2Error; there is no logger to reach).
+impl Tagged for QuarterCar {
+    const TAG: u8 = 1;
+}
+impl Tagged for VehicleBody {
+    const TAG: u8 = 2;
+}
+// A tag names one model: the registry hands out an entry as `Instance<M>` by it.
+const _: () = assert!(QuarterCar::TAG != VehicleBody::TAG);
+
+/// Runs `guard::<M>(lease, call, body)` with `M` the model `c` was instantiated as: the body
+/// is written once, generically, and compiled for each model. One compare-and-swap takes the
+/// busy flag and yields the model. A pointer that is no live instance is refused unread
+/// (fmi2Error; there is no logger to reach); a busy one is refused with a log line.
 macro_rules! dispatch {
     ($c:expr, $call:expr, $m:ident, |$inst:pat_param| $body:expr) => {{
-        let c: fmi2Component = $c;
-        match registry::model_of(c) {
-            Some(model) if model == TypeId::of::<QuarterCar>() => {
-                type $m = QuarterCar;
-                guard::<$m>(c, $call, |$inst| $body)
-            }
-            Some(model) if model == TypeId::of::<VehicleBody>() => {
-                type $m = VehicleBody;
-                guard::<$m>(c, $call, |$inst| $body)
-            }
-            _ => ERROR,
+        let call: Call = $call;
+        match registry::acquire($c) {
+            Ok(held) => match held.lease::<QuarterCar>() {
+                Ok(lease) => {
+                    type $m = QuarterCar;
+                    guard::<$m>(lease, call, |$inst| $body)
+                }
+                Err(held) => match held.lease::<VehicleBody>() {
+                    Ok(lease) => {
+                        type $m = VehicleBody;
+                        guard::<$m>(lease, call, |$inst| $body)
+                    }
+                    Err(_) => ERROR,
+                },
+            },
+            Err(refusal) => refused(call, refusal),
         }
     }};
+}
+
+/// A call on a pointer the registry refused.
+#[cold]
+#[inline(never)]
+fn refused(call: Call, refusal: Refusal) -> fmi2Status {
+    if let Refusal::Busy(header) = refusal {
+        header.log_refusal(&format!(
+            "{}: another call on this instance is running in another thread; FMI 2.0 forbids \
+             concurrent calls on one instance, so this one was refused and changed nothing",
+            call.name()
+        ));
+    }
+    ERROR
 }
 
 /// What `fmi2Instantiate` makes for one model: its boxed, registered instance.
 type Make = fn(Header, bool) -> fmi2Component;
 
-fn make<M: FmuModel>(header: Header, logging_on: bool) -> fmi2Component {
+fn make<M: Tagged>(header: Header, logging_on: bool) -> fmi2Component {
     registry::register(Instance::<M>::new(header, logging_on))
 }
 
@@ -84,60 +112,65 @@ const MODELS: &[(&str, &str, Make)] = &[
 static TYPES_PLATFORM: &[u8] = b"default\0";
 static VERSION: &[u8] = b"2.0\0";
 
-/// Runs `body` for `call` on the instance behind `c` (see the module documentation).
+/// Runs `body` for `call` on the leased instance (see the module documentation). Inlined into
+/// every exported function: the path of a call that succeeds is straight-line; logging, the
+/// refusals and errors are out of line.
+#[inline(always)]
 fn guard<M: FmuModel>(
-    c: fmi2Component,
+    lease: Lease<M>,
     call: Call,
     body: impl FnOnce(&mut Instance<M>) -> Result<(), Error>,
 ) -> fmi2Status {
-    let lease = match registry::lease::<M>(c) {
-        Ok(lease) => lease,
-        Err(Refusal::Unknown) => return ERROR,
-        Err(Refusal::Busy(header)) => {
-            header.log_refusal(&format!(
-                "{}: another call on this instance is running in another thread; FMI 2.0 forbids \
-                 concurrent calls on one instance, so this one was refused and changed nothing",
-                call.name()
-            ));
-            return ERROR;
-        }
-    };
+    // The status is made inside: catch_unwind then passes a small value, not the Result.
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         let inst = lease.instance();
         inst.log_call(call);
-        inst.check_state(call)?;
-        if call.evaluates_model() && inst.state == State::InitializationMode {
-            inst.ensure_initialized()?;
-        }
-        body(inst)
-    }));
-    let inst = lease.instance();
-    match outcome {
-        Ok(Ok(())) => OK,
-        Ok(Err(error)) => {
-            if matches!(error, Error::Failed(_)) {
-                inst.state = State::Error;
+        let result = inst.check_state(call).and_then(|()| {
+            if call.evaluates_model() && inst.state == State::InitializationMode {
+                inst.ensure_initialized()?;
             }
-            inst.log(
-                error.status(),
-                error.category(),
-                &format!("{}: {}", call.name(), error.message()),
-            );
-            error.status()
+            body(inst)
+        });
+        match result {
+            Ok(()) => OK,
+            Err(error) => failed(inst, call, error),
         }
-        Err(_) => {
-            inst.state = State::Fatal;
-            inst.log(
-                FATAL,
-                Category::StatusFatal,
-                &format!(
-                    "{}: internal error (panic); the instance is unusable",
-                    call.name()
-                ),
-            );
-            FATAL
-        }
+    }));
+    match outcome {
+        Ok(status) => status,
+        Err(_) => panicked(lease.instance(), call),
     }
+}
+
+/// A body's error: its status and one log line; a failure leaves the instance in Error.
+#[cold]
+#[inline(never)]
+fn failed<M: FmuModel>(inst: &mut Instance<M>, call: Call, error: Error) -> fmi2Status {
+    if matches!(error, Error::Failed(_)) {
+        inst.state = State::Error;
+    }
+    inst.log(
+        error.status(),
+        error.category(),
+        &format!("{}: {}", call.name(), error.message()),
+    );
+    error.status()
+}
+
+/// A panic (a bug, never an expected path): fmi2Fatal, and the instance is unusable.
+#[cold]
+#[inline(never)]
+fn panicked<M: FmuModel>(inst: &mut Instance<M>, call: Call) -> fmi2Status {
+    inst.state = State::Fatal;
+    inst.log(
+        FATAL,
+        Category::StatusFatal,
+        &format!(
+            "{}: internal error (panic); the instance is unusable",
+            call.name()
+        ),
+    );
+    FATAL
 }
 
 /// An fmi2Boolean argument: only fmi2True (1) and fmi2False (0) are booleans; anything else is
@@ -264,10 +297,19 @@ pub unsafe extern "C" fn fmi2Instantiate(
 /// `c` should be an instance from fmi2Instantiate; any other pointer is ignored unread.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
-    let _ = catch_unwind(|| match registry::model_of(c) {
-        Some(model) if model == TypeId::of::<QuarterCar>() => registry::free::<QuarterCar>(c),
-        Some(model) if model == TypeId::of::<VehicleBody>() => registry::free::<VehicleBody>(c),
-        _ => {}
+    // A busy instance is not freed (the call in progress still uses it); the refusal is
+    // logged. Freeing needs the model's type to drop the instance.
+    let _ = catch_unwind(|| match registry::acquire(c) {
+        Ok(held) => match held.lease::<QuarterCar>() {
+            Ok(lease) => lease.free(),
+            Err(held) => {
+                if let Ok(lease) = held.lease::<VehicleBody>() {
+                    lease.free();
+                }
+            }
+        },
+        Err(Refusal::Busy(header)) => registry::refused_free(&header),
+        Err(Refusal::Unknown) => {}
     });
 }
 
@@ -407,16 +449,21 @@ macro_rules! setter {
     };
 }
 
-getter!(
-    fmi2GetReal,
-    Call::GetReal,
-    fmi2Real,
-    BaseType::Real,
-    |v| match v {
-        Scalar::Real(x) => Some(x),
-        _ => None,
-    }
-);
+/// # Safety
+/// FMI 2.0 arguments: `vr` and `value` point to `nvr` elements.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    dispatch!(c, Call::GetReal, M, |inst| {
+        // SAFETY: FMI 2.0 contract on vr / value.
+        let (vrs, values) = unsafe { (slice(vr, nvr), slice_mut(value, nvr)) };
+        inst.get_reals(vrs, values)
+    })
+}
 getter!(
     fmi2GetInteger,
     Call::GetInteger,

@@ -50,7 +50,10 @@ struct Snapshot<M> {
 
 pub struct Instance<M: FmuModel> {
     pub header: Arc<Header>,
-    enabled: [bool; Category::ALL.len()],
+    /// The header's kind, here too: every call's state check reads it.
+    kind: Kind,
+    /// The log categories enabled, bit `Category::index` each.
+    enabled: u32,
     pub state: State,
     pub model: M,
     terminate_requested: bool,
@@ -61,8 +64,9 @@ pub struct Instance<M: FmuModel> {
 impl<M: FmuModel> Instance<M> {
     pub fn new(header: Header, logging_on: bool) -> Self {
         Instance {
+            kind: header.kind,
             header: Arc::new(header),
-            enabled: [logging_on; Category::ALL.len()],
+            enabled: if logging_on { ALL_CATEGORIES } else { 0 },
             state: State::Instantiated,
             model: M::new(),
             terminate_requested: false,
@@ -70,17 +74,14 @@ impl<M: FmuModel> Instance<M> {
         }
     }
 
+    #[inline(always)]
     pub fn kind(&self) -> Kind {
-        self.header.kind
+        self.kind
     }
 
+    #[inline(always)]
     fn is_enabled(&self, category: Category) -> bool {
-        self.enabled.get(category.index()).copied().unwrap_or(false)
-            || self
-                .enabled
-                .get(Category::All.index())
-                .copied()
-                .unwrap_or(false)
+        self.enabled & (bit(category) | bit(Category::All)) != 0
     }
 
     pub fn log(&self, status: fmi2Status, category: Category, message: &str) {
@@ -95,25 +96,30 @@ impl<M: FmuModel> Instance<M> {
         }
     }
 
+    #[inline(always)]
     pub fn log_call(&self, call: Call) {
         if self.is_enabled(Category::Calls) {
-            self.log(
-                OK,
-                Category::Calls,
-                &format!("{} (state {})", call.name(), self.state.name()),
-            );
+            self.log_call_now(call);
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn log_call_now(&self, call: Call) {
+        self.log(
+            OK,
+            Category::Calls,
+            &format!("{} (state {})", call.name(), self.state.name()),
+        );
     }
 
     /// The state table's verdict on `call` now: Ok, or the refusal that says which states
     /// would allow it.
-    #[inline]
+    #[inline(always)]
     pub fn check_state(&self, call: Call) -> Result<(), Error> {
-        let kind = self.kind();
-        let has_states = !M::STATES.is_empty();
-        // The common case in one table lookup: a cell that admits the call is a function of
-        // this kind (its row is not empty).
-        if call.cell(kind, self.state).admits_call(has_states) {
+        // The common case in one load and a bit test: a cell that admits the call is a
+        // function of this kind (its row is not empty).
+        if call.admits(self.kind, self.state, !M::STATES.is_empty()) {
             return Ok(());
         }
         self.refusal(call)
@@ -160,11 +166,13 @@ impl<M: FmuModel> Instance<M> {
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[Category]) {
         if categories.is_empty() || categories.contains(&Category::All) {
-            self.enabled = [on; Category::ALL.len()];
+            self.enabled = if on { ALL_CATEGORIES } else { 0 };
         }
         for &c in categories {
-            if let Some(slot) = self.enabled.get_mut(c.index()) {
-                *slot = on;
+            if on {
+                self.enabled |= bit(c);
+            } else {
+                self.enabled &= !bit(c);
             }
         }
     }
@@ -196,13 +204,19 @@ impl<M: FmuModel> Instance<M> {
         Ok(())
     }
 
+    #[cold]
+    #[inline(never)]
+    fn unknown(base: BaseType, vr: u32) -> Error {
+        Error::Refused(format!(
+            "{vr} is not the value reference of any {} variable of this FMU (see modelDescription.xml)",
+            base.name()
+        ))
+    }
+
     fn lookup(base: BaseType, vr: u32) -> Result<&'static VariableInfo, Error> {
         match M::variable_index(base, vr).and_then(|i| M::VARIABLES.get(i)) {
             Some(info) => Ok(info),
-            None => Err(Error::Refused(format!(
-                "{vr} is not the value reference of any {} variable of this FMU (see modelDescription.xml)",
-                base.name()
-            ))),
+            None => Err(Self::unknown(base, vr)),
         }
     }
 
@@ -225,7 +239,7 @@ impl<M: FmuModel> Instance<M> {
         convert: impl Fn(Scalar) -> Option<T>,
     ) -> Result<(), Error> {
         let (Some(vrs), Some(out)) = (vrs, out) else {
-            refuse!("vr or value is a null pointer while nvr > 0");
+            return Err(null_arrays());
         };
         let mut up_to_date = !matches!(
             self.state,
@@ -248,6 +262,39 @@ impl<M: FmuModel> Instance<M> {
             }
         }
         Ok(())
+    }
+
+    /// fmi2GetReal, the hot path of every importer's output loop: outside Initialization Mode
+    /// and Model Exchange's modes (the outputs are up to date) each value is one table lookup
+    /// in the model ([`FmuModel::read_real`]); what that does not answer, and the other modes,
+    /// take [`Self::get_values`], which gives the same values and refusals.
+    #[inline(always)]
+    pub fn get_reals(&mut self, vrs: Option<&[u32]>, out: Option<&mut [f64]>) -> Result<(), Error> {
+        let (Some(vrs), Some(out)) = (vrs, out) else {
+            return Err(null_arrays());
+        };
+        if matches!(
+            self.state,
+            State::InitializationMode | State::EventMode | State::ContinuousTimeMode
+        ) {
+            return self.get_values(BaseType::Real, Some(vrs), Some(out), real);
+        }
+        for (&vr, slot) in vrs.iter().zip(out.iter_mut()) {
+            *slot = match self.model.read_real(vr) {
+                Some(v) => v,
+                None => self.read_one_real(vr)?,
+            };
+        }
+        Ok(())
+    }
+
+    /// One value of fmi2GetReal that [`FmuModel::read_real`] did not answer.
+    #[cold]
+    #[inline(never)]
+    fn read_one_real(&mut self, vr: u32) -> Result<f64, Error> {
+        let mut value = [0.0];
+        self.get_values(BaseType::Real, Some(&[vr]), Some(&mut value), real)?;
+        Ok(value[0])
     }
 
     /// Before a computed value is read: initialize (Initialization Mode) or refresh the outputs
@@ -401,33 +448,51 @@ impl<M: FmuModel> Instance<M> {
         Ok(())
     }
 
+    /// fmi2DoStep; inlined into it, so that a step that succeeds costs the layer a few
+    /// comparisons.
+    #[inline(always)]
     pub fn do_step(&mut self, current: f64, h: f64) -> Result<(), Error> {
         if !(h.is_finite() && h > 0.0 && (current + h).is_finite()) {
-            refuse!("communicationStepSize = {h} is invalid: it must be finite and > 0");
+            return Err(invalid_step(h));
         }
         match self.model.do_step(current, h) {
             Ok(substeps) => {
                 if self.is_enabled(Category::Solver) {
-                    self.log(
-                        OK,
-                        Category::Solver,
-                        &format!(
-                            "{}: t = {current} s to {} s in {substeps} RK4 substeps",
-                            Call::DoStep.name(),
-                            current + h
-                        ),
-                    );
+                    self.log_step(current, h, substeps);
                 }
                 Ok(())
             }
-            Err(Error::Discard(message)) => {
+            Err(e) => Err(self.step_failed(e)),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn log_step(&self, current: f64, h: f64, substeps: usize) {
+        self.log(
+            OK,
+            Category::Solver,
+            &format!(
+                "{}: t = {current} s to {} s in {substeps} RK4 substeps",
+                Call::DoStep.name(),
+                current + h
+            ),
+        );
+    }
+
+    /// A step the model did not complete: a Discard leaves the instance in StepFailed.
+    #[cold]
+    #[inline(never)]
+    fn step_failed(&mut self, error: Error) -> Error {
+        match error {
+            Error::Discard(message) => {
                 self.state = State::StepFailed;
                 self.terminate_requested = true;
-                Err(Error::Discard(format!(
+                Error::Discard(format!(
                     "{message} (fmi2GetRealStatus(fmi2LastSuccessfulTime)) and the FMU cannot continue"
-                )))
+                ))
             }
-            Err(e) => Err(e),
+            e => e,
         }
     }
 
@@ -715,4 +780,36 @@ fn check_finite<M: FmuModel>(model: &M) -> Result<(), Error> {
         }
     }
     Ok(())
+}
+
+/// Every log category enabled.
+const ALL_CATEGORIES: u32 = (1 << Category::ALL.len()) - 1;
+const _: () = assert!(Category::ALL.len() < 32);
+
+/// The bit of `category` in [`Instance`]'s enabled categories.
+#[inline(always)]
+fn bit(category: Category) -> u32 {
+    1 << category.index()
+}
+
+/// fmi2GetReal's conversion of a value read.
+fn real(value: Scalar) -> Option<f64> {
+    match value {
+        Scalar::Real(x) => Some(x),
+        _ => None,
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn null_arrays() -> Error {
+    Error::Refused("vr or value is a null pointer while nvr > 0".into())
+}
+
+#[cold]
+#[inline(never)]
+fn invalid_step(h: f64) -> Error {
+    Error::Refused(format!(
+        "communicationStepSize = {h} is invalid: it must be finite and > 0"
+    ))
 }

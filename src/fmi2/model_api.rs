@@ -6,7 +6,7 @@
 //! pointers or statuses; the layer knows the variable table (generated from the model
 //! description) and nothing of the physics.
 
-use crate::model_description::{BaseType, VariableInfo};
+use crate::model_description::{BaseType, Causality, VariableInfo};
 use crate::state_format::{Fields, Value};
 
 use super::error::Error;
@@ -58,6 +58,12 @@ pub trait FmuModel: Clone + Send + 'static {
     ) -> Result<(), Error>;
     /// Reads one variable (for a continuous state or its derivative, the current value).
     fn read(&self, info: &VariableInfo) -> Result<Scalar, Error>;
+    /// fmi2GetReal's hot path, outside Initialization Mode and Model Exchange's modes (where
+    /// the outputs need not be brought up to date first): the Real with value reference `vr`
+    /// as [`Self::read`] gives it, or `None` to have the layer ask `read` (a reference that is
+    /// no Real, a value computed on demand, a value that cannot be read). One table lookup
+    /// ([`real_sources`]) instead of the variable table's search and `read`'s tests.
+    fn read_real(&self, vr: u32) -> Option<f64>;
 
     /// fmi2SetupExperiment.
     fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<(), Error>;
@@ -137,4 +143,71 @@ pub enum Scalar {
     Real(f64),
     Integer(i32),
     Boolean(bool),
+}
+
+/// Where a model finds the Real variable of a value reference (the [`FmuModel::read_real`]
+/// table of both models, built at compile time by [`real_sources`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RealSource {
+    /// No Real variable has this reference.
+    None,
+    /// A continuous state: this element of the state vector, which is the truth for it.
+    State(u8),
+    /// The derivative of a continuous state that is a local (the Wk filter, the integrals):
+    /// this element of the derivatives, computed on demand.
+    LocalDerivative(u8),
+    /// A field of the model's variables.
+    Variable,
+}
+
+/// One more than the largest value reference in `variables`: the length of a table by
+/// reference.
+#[allow(clippy::indexing_slicing)] // const evaluation: out of bounds fails the build
+pub const fn value_reference_limit(variables: &[VariableInfo]) -> usize {
+    let mut limit = 0;
+    let mut i = 0;
+    while i < variables.len() {
+        let r = variables[i].value_reference as usize;
+        if r + 1 > limit {
+            limit = r + 1;
+        }
+        i += 1;
+    }
+    limit
+}
+
+/// By value reference (`N` = [`value_reference_limit`]), where the Real variable of that
+/// reference lives: a continuous state in the state vector, a local's derivative among the
+/// derivatives (any other variable of that reference is a field), else a field of the
+/// variables. `states` are the (state, derivative) references in state-vector order.
+#[allow(clippy::indexing_slicing)] // const evaluation: out of bounds fails the build
+pub const fn real_sources<const N: usize>(
+    variables: &[VariableInfo],
+    states: &[(u32, u32)],
+) -> [RealSource; N] {
+    assert!(states.len() <= u8::MAX as usize);
+    let mut table = [RealSource::None; N];
+    let mut i = 0;
+    while i < variables.len() {
+        let info = &variables[i];
+        i += 1;
+        if !matches!(info.base_type, BaseType::Real) {
+            continue;
+        }
+        let r = info.value_reference;
+        let mut source = RealSource::Variable;
+        let mut k = 0;
+        while k < states.len() {
+            if states[k].0 == r {
+                source = RealSource::State(k as u8);
+                break;
+            }
+            if states[k].1 == r && matches!(info.causality, Causality::Local) {
+                source = RealSource::LocalDerivative(k as u8);
+            }
+            k += 1;
+        }
+        table[r as usize] = source;
+    }
+    table
 }

@@ -6,7 +6,7 @@
 use nalgebra::SVector;
 
 use super::error::Error;
-use super::model_api::{FmuModel, Note, Scalar};
+use super::model_api::{FmuModel, Note, RealSource, Scalar, real_sources, value_reference_limit};
 use crate::model::{self, Model, ModelError};
 use crate::model_description::{
     self, BaseType, Causality, GUID, STATES, VARIABLES, VariableInfo, Variables,
@@ -25,71 +25,60 @@ impl From<ModelError> for Error {
 }
 
 /// A model's doStep result for the layer: a Discard names the time the step was cut at (both
-/// models' `do_step_at` report it the same way).
+/// models' `do_step_at` report it the same way). Inlined into fmi2DoStep: a step that succeeds
+/// passes its count through, only an error is converted.
+#[inline]
 pub(super) fn step_result(result: Result<usize, ModelError>) -> Result<usize, Error> {
     match result {
-        Err(ModelError::Discard {
-            message,
-            last_successful_time,
-        }) => Err(Error::Discard(format!(
-            "{message}; the step was cut at t = {last_successful_time} s"
-        ))),
-        other => Ok(other?),
+        Ok(substeps) => Ok(substeps),
+        Err(e) => Err(step_error(e)),
     }
 }
 
-// Indexing in the const items below is checked at compile time (out of bounds fails the build).
-/// One more than the largest value reference of any variable.
-#[allow(clippy::indexing_slicing)]
-const VR_LIMIT: usize = {
-    let mut limit = 0;
-    let mut i = 0;
-    while i < VARIABLES.len() {
-        let r = VARIABLES[i].value_reference as usize;
-        if r + 1 > limit {
-            limit = r + 1;
-        }
-        i += 1;
+#[cold]
+#[inline(never)]
+fn step_error(e: ModelError) -> Error {
+    match e {
+        ModelError::Discard {
+            message,
+            last_successful_time,
+        } => Error::Discard(format!(
+            "{message}; the step was cut at t = {last_successful_time} s"
+        )),
+        other => Error::from(other),
     }
-    limit
-};
+}
 
-/// No entry in [`STATE_OF`] / [`DERIVATIVE_OF`].
+/// One more than the largest value reference of any variable.
+const VR_LIMIT: usize = value_reference_limit(VARIABLES);
+
+/// By value reference, where [`FmuModel::read`] and [`FmuModel::read_real`] find a Real.
+static REAL_SOURCE: [RealSource; VR_LIMIT] = real_sources(VARIABLES, STATES);
+
+/// No entry in [`STATE_OF`].
 const NONE: u8 = u8::MAX;
 const _: () = assert!(STATES.len() < NONE as usize);
 
-/// By value reference: the position in the state vector of a continuous state (`state` true)
-/// or of a state derivative, or `NONE`. Built at compile time, so that fmi2GetReal classifies
-/// a value in one load instead of two scans of `STATES` per value.
+/// By value reference: the position in the state vector of a continuous state, or `NONE`.
+/// Built at compile time, so that a state is found in one load instead of a scan of `STATES`.
 #[allow(clippy::indexing_slicing)]
-const fn positions(state: bool) -> [u8; VR_LIMIT] {
+const fn state_positions() -> [u8; VR_LIMIT] {
     let mut table = [NONE; VR_LIMIT];
     let mut i = 0;
     while i < STATES.len() {
-        let r = if state { STATES[i].0 } else { STATES[i].1 };
-        table[r as usize] = i as u8;
+        table[STATES[i].0 as usize] = i as u8;
         i += 1;
     }
     table
 }
-static STATE_OF: [u8; VR_LIMIT] = positions(true);
-static DERIVATIVE_OF: [u8; VR_LIMIT] = positions(false);
-
-fn lookup(table: &[u8; VR_LIMIT], value_reference: u32) -> Option<usize> {
-    match table.get(value_reference as usize) {
-        Some(&i) if i != NONE => Some(usize::from(i)),
-        _ => None,
-    }
-}
+static STATE_OF: [u8; VR_LIMIT] = state_positions();
 
 /// Position of a continuous state in the state vector.
 fn state_index(value_reference: u32) -> Option<usize> {
-    lookup(&STATE_OF, value_reference)
-}
-
-/// Position of a state derivative in the state vector.
-fn derivative_index(value_reference: u32) -> Option<usize> {
-    lookup(&DERIVATIVE_OF, value_reference)
+    match STATE_OF.get(value_reference as usize) {
+        Some(&i) if i != NONE => Some(usize::from(i)),
+        _ => None,
+    }
 }
 
 impl FmuModel for Model {
@@ -163,24 +152,18 @@ impl FmuModel for Model {
         let r = info.value_reference;
         let missing = || Error::Refused(format!("{} cannot be read", info.name));
         match info.base_type {
-            BaseType::Real => {
-                // The state vector is the truth for states and their derivatives (the Wk
-                // filter and the integrals have no field the model fills).
-                if let Some(i) = state_index(r) {
-                    let x = self.continuous_states();
-                    return x.get(i).copied().map(Scalar::Real).ok_or_else(missing);
-                }
-                if info.causality == Causality::Local
-                    && let Some(i) = derivative_index(r)
-                {
+            // The state vector is the truth for states and their derivatives (the Wk filter
+            // and the integrals have no field the model fills).
+            BaseType::Real => match REAL_SOURCE.get(r as usize) {
+                Some(&RealSource::LocalDerivative(i)) => {
                     let dx = Model::derivatives(self)?;
-                    return dx.get(i).copied().map(Scalar::Real).ok_or_else(missing);
+                    dx.get(usize::from(i))
+                        .copied()
+                        .map(Scalar::Real)
+                        .ok_or_else(missing)
                 }
-                self.variables
-                    .get_real(r)
-                    .map(Scalar::Real)
-                    .ok_or_else(missing)
-            }
+                _ => self.read_real(r).map(Scalar::Real).ok_or_else(missing),
+            },
             BaseType::Integer => self
                 .variables
                 .get_integer(r)
@@ -192,6 +175,15 @@ impl FmuModel for Model {
                 .map(Scalar::Boolean)
                 .ok_or_else(missing),
             BaseType::String => Err(missing()),
+        }
+    }
+
+    #[inline]
+    fn read_real(&self, vr: u32) -> Option<f64> {
+        match REAL_SOURCE.get(vr as usize) {
+            Some(&RealSource::State(i)) => self.continuous_states().get(usize::from(i)).copied(),
+            Some(RealSource::Variable) => self.variables.get_real(vr),
+            _ => None,
         }
     }
 
@@ -246,6 +238,7 @@ impl FmuModel for Model {
         Ok(Model::refresh_outputs(self)?)
     }
 
+    #[inline]
     fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error> {
         // The model checks the communication point (an absolute tolerance tied to the
         // substep), the work of one call and the clock's resolution.
@@ -387,16 +380,29 @@ mod tests {
     fn the_position_tables_agree_with_the_state_list() {
         for r in 0..=VR_LIMIT as u32 + 1 {
             let state = STATES.iter().position(|&(s, _)| s == r);
-            let derivative = STATES.iter().position(|&(_, d)| d == r);
             assert_eq!(state_index(r), state, "value reference {r}");
-            assert_eq!(derivative_index(r), derivative, "value reference {r}");
         }
-        assert_eq!(
-            STATES
+        let expected = |info: &VariableInfo| {
+            let r = info.value_reference;
+            if let Some(i) = STATES.iter().position(|&(s, _)| s == r) {
+                return RealSource::State(i as u8);
+            }
+            match STATES.iter().position(|&(_, d)| d == r) {
+                Some(i) if info.causality == Causality::Local => {
+                    RealSource::LocalDerivative(i as u8)
+                }
+                _ => RealSource::Variable,
+            }
+        };
+        for r in 0..VR_LIMIT as u32 {
+            let real = VARIABLES
                 .iter()
-                .filter(|&&(s, _)| state_index(s).is_some())
-                .count(),
-            STATES.len()
-        );
+                .find(|i| i.base_type == BaseType::Real && i.value_reference == r);
+            assert_eq!(
+                REAL_SOURCE.get(r as usize).copied(),
+                Some(real.map_or(RealSource::None, expected)),
+                "value reference {r}"
+            );
+        }
     }
 }

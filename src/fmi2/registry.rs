@@ -12,23 +12,25 @@
 //!
 //! FMI 2.0 forbids calling one instance from two threads at once, but an importer that does
 //! must get fmi2Error, not a corrupted heap: the entry's state word holds a busy bit that a call
-//! takes (one compare-and-swap, which also checks that the entry is live, of this generation
-//! and of the caller's model) before it touches the instance, and gives back when it returns
-//! (one store). A second, concurrent caller finds the bit taken and is refused; freeing takes
-//! the bit too, so an instance is never freed under a running call.
+//! takes (one compare-and-swap, which also checks that the entry is live and of this
+//! generation) before it touches the instance, and gives back when it returns (one store). A
+//! second, concurrent caller finds the bit taken and is refused; freeing takes the bit too, so
+//! an instance is never freed under a running call.
 //!
 //! One binary serves several models (the quarter car, the vehicle body), so every entry also
-//! records its model (an index into `MODELS`, the `TypeId`s registered so far): [`lease`] and
-//! [`free`] for model `M` refuse a pointer registered as another model rather than reinterpret
-//! it, and [`model_of`] tells the exported functions which model's code to run for a pointer.
+//! records its model's [`Tagged::TAG`] in the state word: the compare-and-swap that takes the
+//! busy bit ([`acquire`]) also yields the model, and a [`Held`] entry becomes a typed [`Lease`]
+//! only for the model it was registered as, so a pointer of another model is never
+//! reinterpreted. The exported functions dispatch on that tag, so a call reads the state word
+//! once.
 //!
 //! Only the rare paths take a lock (`SLOW`): freeing, and the log line of a refused concurrent
 //! call, which needs the instance's header while another thread may be about to free it.
 
-use std::any::TypeId;
 use std::cell::UnsafeCell;
+use std::mem::ManuallyDrop;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, OnceLock, PoisonError};
+use std::sync::{Arc, Mutex, PoisonError};
 
 use fmi::fmi2::binding::fmi2Component;
 
@@ -40,8 +42,6 @@ pub const CAPACITY: usize = 4096;
 /// Bytes per entry: one cache line, so that instances on different threads share none, and
 /// room for the generation in a pointer's low bits.
 const ENTRY_BYTES: usize = 64;
-/// Models one binary can register.
-const MAX_MODELS: usize = 16;
 
 // The state word of an entry.
 const LIVE: u64 = 1;
@@ -54,6 +54,14 @@ const MODEL_MASK: u64 = 0xF << MODEL_SHIFT;
 const GENERATION_SHIFT: u32 = 8;
 /// The part of the generation a pointer carries.
 const POINTER_GENERATION: usize = ENTRY_BYTES - 1;
+
+/// A model this binary serves, with the tag its entries carry. Every model's tag must differ
+/// from every other's (`exports.rs` asserts it at compile time for the models it registers):
+/// the tag is what lets [`Held::lease`] give out a `&mut Instance<M>` for an entry.
+pub trait Tagged: FmuModel {
+    /// 1 to 15.
+    const TAG: u8;
+}
 
 /// One entry: the state word, and what `register` wrote before it set LIVE: the instance (a
 /// `Box<Instance<M>>` with `M` the entry's model) and a copy of its header for log lines.
@@ -85,16 +93,21 @@ const _: () = assert!(std::mem::size_of::<Entry>() == ENTRY_BYTES);
 static TABLE: [Entry; CAPACITY] = [const { Entry::new() }; CAPACITY];
 /// Where the search for a free entry starts: round-robin.
 static NEXT: AtomicUsize = AtomicUsize::new(0);
-/// The models registered so far, by index.
-static MODELS: [OnceLock<TypeId>; MAX_MODELS] = [const { OnceLock::new() }; MAX_MODELS];
-/// Serialises the rare paths: a model's first registration, freeing, busy refusals.
+/// Serialises the rare paths: freeing, busy refusals.
 static SLOW: Mutex<()> = Mutex::new(());
 
-/// A call's exclusive access to one instance; gives the busy bit back when dropped.
-pub struct Lease<'a, M: FmuModel> {
-    entry: &'a Entry,
-    /// The state word as it is while this lease holds it (BUSY set).
+/// A call's exclusive access to one live entry, of a model not yet known to the type system
+/// (see [`Held::tag`]); gives the busy bit back when dropped.
+pub struct Held {
+    entry: &'static Entry,
+    /// The state word as it is while this call holds it (BUSY set).
     held: u64,
+}
+
+/// A call's exclusive access to one instance of model `M`; gives the busy bit back when
+/// dropped.
+pub struct Lease<M: FmuModel> {
+    held: Held,
     instance: *mut Instance<M>,
 }
 
@@ -109,60 +122,26 @@ pub enum Refusal {
 }
 
 /// The entry `c` names and the generation its low bits carry, if it points into the table.
+#[inline(always)]
 fn entry_of(c: fmi2Component) -> Option<(&'static Entry, usize)> {
     let base = TABLE.as_ptr() as usize;
-    let offset = (c as usize).checked_sub(base)?;
+    let offset = (c as usize).wrapping_sub(base);
+    // One comparison for both sides: below the table, the difference wraps to a huge number.
     let entry = TABLE.get(offset / ENTRY_BYTES)?;
     Some((entry, offset % ENTRY_BYTES))
 }
 
 /// Whether `state` is a live instance of the generation a pointer carries.
+#[inline(always)]
 fn is_live_as(state: u64, pointer_generation: usize) -> bool {
     state & LIVE != 0
         && (state >> GENERATION_SHIFT) as usize & POINTER_GENERATION == pointer_generation
 }
 
-fn model_index(state: u64) -> usize {
-    ((state & MODEL_MASK) >> MODEL_SHIFT) as usize
-}
-
-/// The index of model `M` in `MODELS`, registering it if new; None if `MODELS` is full.
-fn index_of<M: FmuModel>() -> Option<usize> {
-    let id = TypeId::of::<M>();
-    if let Some(i) = MODELS.iter().position(|m| m.get() == Some(&id)) {
-        return Some(i);
-    }
-    let _slow = SLOW.lock().unwrap_or_else(PoisonError::into_inner);
-    for (i, model) in MODELS.iter().enumerate() {
-        match model.get() {
-            Some(&m) if m == id => return Some(i),
-            Some(_) => {}
-            None => {
-                let _ = model.set(id);
-                return Some(i);
-            }
-        }
-    }
-    None
-}
-
-/// Whether the entry's model (by `state`) is `M`.
-fn is_model<M: FmuModel>(state: u64) -> bool {
-    MODELS
-        .get(model_index(state))
-        .and_then(OnceLock::get)
-        .is_some_and(|&m| m == TypeId::of::<M>())
-}
-
 /// Boxes `instance`, registers it and returns the component pointer; null, with a log line to
 /// the instance's logger, if `CAPACITY` instances are live.
-pub fn register<M: FmuModel>(instance: Instance<M>) -> fmi2Component {
-    let Some(model) = index_of::<M>() else {
-        instance
-            .header
-            .log_refusal("fmi2Instantiate: this binary cannot register another model");
-        return std::ptr::null_mut();
-    };
+pub fn register<M: Tagged>(instance: Instance<M>) -> fmi2Component {
+    const { assert!(M::TAG >= 1 && M::TAG <= 15, "a model tag is 1 to 15") };
     let start = NEXT.fetch_add(1, Ordering::Relaxed);
     for k in 0..CAPACITY {
         let index = start.wrapping_add(k) % CAPACITY;
@@ -181,13 +160,13 @@ pub fn register<M: FmuModel>(instance: Instance<M>) -> fmi2Component {
         let generation = (state >> GENERATION_SHIFT).wrapping_add(1);
         let header = Arc::clone(&instance.header);
         // SAFETY: CLAIMED is ours: no other thread reads or writes these cells until LIVE is
-        // set below (lease needs LIVE, a busy refusal needs LIVE, free needs BUSY).
+        // set below (acquire needs LIVE, a busy refusal needs LIVE, free needs BUSY).
         unsafe {
             *entry.instance.get() = Box::into_raw(Box::new(instance)).cast();
             *entry.header.get() = Some(header);
         }
         entry.state.store(
-            generation << GENERATION_SHIFT | (model as u64) << MODEL_SHIFT | LIVE,
+            generation << GENERATION_SHIFT | u64::from(M::TAG) << MODEL_SHIFT | LIVE,
             Ordering::Release,
         );
         let address = entry as *const Entry as usize + (generation as usize & POINTER_GENERATION);
@@ -200,18 +179,10 @@ pub fn register<M: FmuModel>(instance: Instance<M>) -> fmi2Component {
     std::ptr::null_mut()
 }
 
-/// The model `c` was registered as, if it is a live instance.
-pub fn model_of(c: fmi2Component) -> Option<TypeId> {
-    let (entry, generation) = entry_of(c)?;
-    let state = entry.state.load(Ordering::Acquire);
-    if !is_live_as(state, generation) {
-        return None;
-    }
-    MODELS.get(model_index(state))?.get().copied()
-}
-
 /// The header of the live entry for the log line of a refused call, read under `SLOW` so that
 /// it cannot be freed meanwhile; None if the entry is no longer that instance.
+#[cold]
+#[inline(never)]
 fn header_of(entry: &Entry, generation: usize) -> Option<Arc<Header>> {
     let _slow = SLOW.lock().unwrap_or_else(PoisonError::into_inner);
     if !is_live_as(entry.state.load(Ordering::Acquire), generation) {
@@ -222,11 +193,26 @@ fn header_of(entry: &Entry, generation: usize) -> Option<Arc<Header>> {
     unsafe { (*entry.header.get()).clone() }
 }
 
-/// Takes the busy bit of the entry `c` names if it is a live, idle instance of `M`.
-fn take<M: FmuModel>(c: fmi2Component) -> Result<(&'static Entry, u64), Refusal> {
-    let (entry, generation) = entry_of(c).ok_or(Refusal::Unknown)?;
+/// Why taking the busy bit failed: busy, or freed (and perhaps reused) since the load; the
+/// header says which.
+#[cold]
+#[inline(never)]
+fn refusal(entry: &Entry, generation: usize) -> Refusal {
+    match header_of(entry, generation) {
+        Some(header) => Refusal::Busy(header),
+        None => Refusal::Unknown,
+    }
+}
+
+/// Takes the busy bit of the entry `c` names if it is a live, idle instance (of any model:
+/// [`Held::lease`] checks which). One load and one compare-and-swap.
+#[inline(always)]
+pub fn acquire(c: fmi2Component) -> Result<Held, Refusal> {
+    let Some((entry, generation)) = entry_of(c) else {
+        return Err(Refusal::Unknown);
+    };
     let state = entry.state.load(Ordering::Relaxed);
-    if !is_live_as(state, generation) || !is_model::<M>(state) {
+    if !is_live_as(state, generation) {
         return Err(Refusal::Unknown);
     }
     let idle = state & !BUSY;
@@ -234,44 +220,40 @@ fn take<M: FmuModel>(c: fmi2Component) -> Result<(&'static Entry, u64), Refusal>
         .state
         .compare_exchange(idle, idle | BUSY, Ordering::Acquire, Ordering::Relaxed)
     {
-        Ok(_) => Ok((entry, idle | BUSY)),
-        // Busy, or freed (and perhaps reused) since the load: the header says which.
-        Err(_) => match header_of(entry, generation) {
-            Some(header) => Err(Refusal::Busy(header)),
-            None => Err(Refusal::Unknown),
-        },
+        Ok(_) => Ok(Held {
+            entry,
+            held: idle | BUSY,
+        }),
+        Err(_) => Err(refusal(entry, generation)),
     }
 }
 
-/// Exclusive access to the instance behind `c`, if it is a live instance of `M` not in use.
-#[inline]
-pub fn lease<'a, M: FmuModel>(c: fmi2Component) -> Result<Lease<'a, M>, Refusal> {
-    let (entry, held) = take::<M>(c)?;
-    // SAFETY: BUSY is ours (Acquire): the pointer register wrote before LIVE is visible, and
-    // no one else reads or writes the cell until we give BUSY back.
-    let instance = unsafe { *entry.instance.get() }.cast::<Instance<M>>();
-    Ok(Lease {
-        entry,
-        held,
-        instance,
-    })
-}
+impl Held {
+    /// The [`Tagged::TAG`] of the model the entry was registered as.
+    #[inline(always)]
+    pub fn tag(&self) -> u8 {
+        ((self.held & MODEL_MASK) >> MODEL_SHIFT) as u8
+    }
 
-impl<M: FmuModel> Lease<'_, M> {
-    /// The instance; only one lease exists per instance at a time.
-    #[allow(clippy::mut_from_ref)]
-    #[inline]
-    pub fn instance(&self) -> &mut Instance<M> {
-        // SAFETY: the entry is registered as model M, so the pointer came from
-        // Box::into_raw(Box<Instance<M>>) in `register::<M>`; this lease holds the busy bit,
-        // so the box is not freed and no other reference to the instance exists; callers take
-        // one `&mut` at a time (the guard re-borrows only after the first ended).
-        unsafe { &mut *self.instance }
+    /// The held entry as an instance of `M`, if it was registered as `M`; else the entry back,
+    /// still held.
+    #[inline(always)]
+    pub fn lease<M: Tagged>(self) -> Result<Lease<M>, Held> {
+        if self.tag() != M::TAG {
+            return Err(self);
+        }
+        // SAFETY: BUSY is ours (Acquire): the pointer register wrote before LIVE is visible,
+        // and no one else reads or writes the cell until we give BUSY back.
+        let instance = unsafe { *self.entry.instance.get() }.cast::<Instance<M>>();
+        Ok(Lease {
+            held: self,
+            instance,
+        })
     }
 }
 
-impl<M: FmuModel> Drop for Lease<'_, M> {
-    #[inline]
+impl Drop for Held {
+    #[inline(always)]
     fn drop(&mut self) {
         // While BUSY is held no other thread changes the word (every change is a
         // compare-and-swap from an idle state), so a plain store gives it back.
@@ -279,40 +261,76 @@ impl<M: FmuModel> Drop for Lease<'_, M> {
     }
 }
 
+/// Exclusive access to the instance behind `c`, if it is a live instance of `M` not in use.
+#[cfg(test)]
+pub fn lease<M: Tagged>(c: fmi2Component) -> Result<Lease<M>, Refusal> {
+    acquire(c)?.lease::<M>().map_err(|_| Refusal::Unknown)
+}
+
+impl<M: FmuModel> Lease<M> {
+    /// The instance; only one lease exists per instance at a time.
+    #[allow(clippy::mut_from_ref)]
+    #[inline(always)]
+    pub fn instance(&self) -> &mut Instance<M> {
+        // SAFETY: the entry was registered as model M (its tag, checked in `Held::lease`, is
+        // M's and no other model's), so the pointer came from Box::into_raw(Box<Instance<M>>)
+        // in `register::<M>`; this lease holds the busy bit, so the box is not freed and no
+        // other reference to the instance exists; callers take one `&mut` at a time (the
+        // guard re-borrows only after the first ended).
+        unsafe { &mut *self.instance }
+    }
+
+    /// Frees the instance: the entry becomes free (its generation stays until the next
+    /// register increments it, so the pointer is refused from now on).
+    pub fn free(self) {
+        let this = ManuallyDrop::new(self);
+        let entry = this.held.entry;
+        let (instance, header) = {
+            let _slow = SLOW.lock().unwrap_or_else(PoisonError::into_inner);
+            // SAFETY: BUSY is ours and SLOW is held: no lease and no busy refusal reads the
+            // cells.
+            let taken = unsafe {
+                (
+                    std::mem::replace(&mut *entry.instance.get(), std::ptr::null_mut()),
+                    (*entry.header.get()).take(),
+                )
+            };
+            // Not live, not busy, no model.
+            entry.state.store(
+                this.held.held & !(LIVE | BUSY | MODEL_MASK),
+                Ordering::Release,
+            );
+            taken
+        };
+        drop(header);
+        // SAFETY: registered as M (checked in `Held::lease`), hence a Box<Instance<M>> from
+        // `register`; the entry no longer points to it, so no other call can reach it.
+        drop(unsafe { Box::from_raw(instance.cast::<Instance<M>>()) });
+    }
+}
+
 /// Frees the instance behind `c` if it is a live, idle instance of `M`; a busy instance is not
 /// freed (the call in progress still uses it) and the refusal is logged.
-pub fn free<M: FmuModel>(c: fmi2Component) {
-    let entry = match take::<M>(c) {
-        Ok((entry, _)) => entry,
-        Err(Refusal::Unknown) => return,
-        Err(Refusal::Busy(header)) => {
-            header.log_refusal(
-                "fmi2FreeInstance: another call on this instance is running (FMI 2.0 forbids \
-                 concurrent calls on one instance); the instance was not freed",
-            );
-            return;
+#[cfg(test)]
+pub fn free<M: Tagged>(c: fmi2Component) {
+    match acquire(c) {
+        Ok(held) => {
+            if let Ok(lease) = held.lease::<M>() {
+                lease.free();
+            }
         }
-    };
-    let (instance, header) = {
-        let _slow = SLOW.lock().unwrap_or_else(PoisonError::into_inner);
-        // SAFETY: BUSY is ours and SLOW is held: no lease and no busy refusal reads the cells.
-        let taken = unsafe {
-            (
-                std::mem::replace(&mut *entry.instance.get(), std::ptr::null_mut()),
-                (*entry.header.get()).take(),
-            )
-        };
-        // Not live, not busy; the generation stays until the next register increments it.
-        let state = entry.state.load(Ordering::Relaxed);
-        entry
-            .state
-            .store(state & !(LIVE | BUSY | MODEL_MASK), Ordering::Release);
-        taken
-    };
-    drop(header);
-    // SAFETY: registered as M (checked in `take`), hence a Box<Instance<M>> from `register`;
-    // the entry no longer points to it, so no other call can reach it.
-    drop(unsafe { Box::from_raw(instance.cast::<Instance<M>>()) });
+        Err(Refusal::Unknown) => {}
+        Err(Refusal::Busy(header)) => refused_free(&header),
+    }
+}
+
+/// The log line of an fmi2FreeInstance refused because another call is running.
+#[cold]
+pub fn refused_free(header: &Header) {
+    header.log_refusal(
+        "fmi2FreeInstance: another call on this instance is running (FMI 2.0 forbids \
+         concurrent calls on one instance); the instance was not freed",
+    );
 }
 
 #[cfg(test)]

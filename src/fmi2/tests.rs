@@ -1211,3 +1211,73 @@ fn output_derivatives_are_the_bodys_rates() {
     assert_eq!(status, ERROR);
     unsafe { fmi2FreeInstance(body) };
 }
+
+/// Every Real of `M` through fmi2GetReal (one at a time, then all in one call) equals the
+/// model's general `read`: the table of the fast path agrees with it for every reference.
+fn fast_reads_agree_with_read<M: registry::Tagged>(c: fmi2Component) {
+    use super::model_api::Scalar;
+    use crate::model_description::BaseType;
+    let reals: Vec<_> = M::VARIABLES
+        .iter()
+        .filter(|i| i.base_type == BaseType::Real)
+        .collect();
+    let expected: Vec<f64> = {
+        let lease = registry::lease::<M>(c).ok().unwrap();
+        let model = &lease.instance().model;
+        reals
+            .iter()
+            .map(|info| match model.read(info) {
+                Ok(Scalar::Real(v)) => v,
+                other => panic!("{}: {other:?}", info.name),
+            })
+            .collect()
+    };
+    for (info, &want) in reals.iter().zip(&expected) {
+        let mut v = f64::NAN;
+        assert_eq!(
+            unsafe { fmi2GetReal(c, &info.value_reference, 1, &mut v) },
+            OK
+        );
+        assert_eq!(v.to_bits(), want.to_bits(), "{}", info.name);
+    }
+    let refs: Vec<u32> = reals.iter().map(|i| i.value_reference).collect();
+    let mut all = vec![f64::NAN; refs.len()];
+    assert_eq!(
+        unsafe { fmi2GetReal(c, refs.as_ptr(), refs.len(), all.as_mut_ptr()) },
+        OK
+    );
+    for ((info, v), want) in reals.iter().zip(&all).zip(&expected) {
+        assert_eq!(v.to_bits(), want.to_bits(), "{}", info.name);
+    }
+}
+
+#[test]
+fn fmi2_get_real_reads_every_real_as_the_model_does_in_both_models() {
+    let car = Fmu::external(Kind::CoSimulation);
+    car.exit();
+    assert_eq!(car.set_real(vr::q_in, 0.01), OK);
+    assert_eq!(unsafe { fmi2DoStep(car.c, 0.0, 0.01, 1) }, OK);
+    fast_reads_agree_with_read::<crate::model::Model>(car.c);
+    // A reference of no Real, and one past every variable, are refused by name on that path.
+    for r in [vr::roadSource, 100_000] {
+        car.clear();
+        assert_eq!(car.get_real(r).0, ERROR);
+        assert!(
+            car.text().contains(&format!(
+                "{r} is not the value reference of any Real variable"
+            )),
+            "{}",
+            car.text()
+        );
+    }
+    let log = Box::new(Log::default());
+    let body = body_instance(&log);
+    unsafe {
+        assert_eq!(fmi2SetupExperiment(body, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(body), OK);
+        assert_eq!(fmi2ExitInitializationMode(body), OK);
+        assert_eq!(fmi2DoStep(body, 0.0, 0.01, 1), OK);
+    }
+    fast_reads_agree_with_read::<crate::body::BodyModel>(body);
+    unsafe { fmi2FreeInstance(body) };
+}

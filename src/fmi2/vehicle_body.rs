@@ -5,7 +5,7 @@
 //! [`crate::body`].
 
 use super::error::Error;
-use super::model_api::{FmuModel, Note, Scalar};
+use super::model_api::{FmuModel, Note, RealSource, Scalar, real_sources, value_reference_limit};
 use super::quarter_car::step_result;
 use crate::body::BodyModel;
 use crate::body::description::{
@@ -21,12 +21,9 @@ fn state_index(value_reference: u32) -> Option<usize> {
         .position(|&(state, _)| state == value_reference)
 }
 
-/// Position of a state derivative in the state vector.
-fn derivative_index(value_reference: u32) -> Option<usize> {
-    STATES
-        .iter()
-        .position(|&(_, derivative)| derivative == value_reference)
-}
+/// By value reference, where [`FmuModel::read`] and [`FmuModel::read_real`] find a Real.
+static REAL_SOURCE: [RealSource; value_reference_limit(VARIABLES)] =
+    real_sources(VARIABLES, STATES);
 
 impl FmuModel for BodyModel {
     type Variables = Variables;
@@ -92,23 +89,17 @@ impl FmuModel for BodyModel {
         let r = info.value_reference;
         let missing = || Error::Refused(format!("{} cannot be read", info.name));
         match info.base_type {
-            BaseType::Real => {
-                // The state vector is the truth for states and the derivatives of locals.
-                if let Some(i) = state_index(r) {
-                    let x = BodyModel::continuous_states(self);
-                    return x.get(i).copied().map(Scalar::Real).ok_or_else(missing);
-                }
-                if info.causality == Causality::Local
-                    && let Some(i) = derivative_index(r)
-                {
+            // The state vector is the truth for states and the derivatives of locals.
+            BaseType::Real => match REAL_SOURCE.get(r as usize) {
+                Some(&RealSource::LocalDerivative(i)) => {
                     let dx = BodyModel::derivatives(self)?;
-                    return dx.get(i).copied().map(Scalar::Real).ok_or_else(missing);
+                    dx.get(usize::from(i))
+                        .copied()
+                        .map(Scalar::Real)
+                        .ok_or_else(missing)
                 }
-                self.variables
-                    .get_real(r)
-                    .map(Scalar::Real)
-                    .ok_or_else(missing)
-            }
+                _ => self.read_real(r).map(Scalar::Real).ok_or_else(missing),
+            },
             BaseType::Integer => self
                 .variables
                 .get_integer(r)
@@ -120,6 +111,17 @@ impl FmuModel for BodyModel {
                 .map(Scalar::Boolean)
                 .ok_or_else(missing),
             BaseType::String => Err(missing()),
+        }
+    }
+
+    #[inline]
+    fn read_real(&self, vr: u32) -> Option<f64> {
+        match REAL_SOURCE.get(vr as usize) {
+            Some(&RealSource::State(i)) => BodyModel::continuous_states(self)
+                .get(usize::from(i))
+                .copied(),
+            Some(RealSource::Variable) => self.variables.get_real(vr),
+            _ => None,
         }
     }
 
@@ -149,6 +151,7 @@ impl FmuModel for BodyModel {
         Ok(BodyModel::refresh_outputs(self)?)
     }
 
+    #[inline]
     fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error> {
         step_result(BodyModel::do_step_at(self, current, h))
     }
