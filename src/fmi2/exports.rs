@@ -175,14 +175,21 @@ fn panicked<M: FmuModel>(inst: &mut Instance<M>, call: Call) -> fmi2Status {
 
 /// An fmi2Boolean argument: only fmi2True (1) and fmi2False (0) are booleans; anything else is
 /// refused rather than read as true (README, "Booleans").
-fn boolean(what: &str, value: fmi2Boolean) -> Result<bool, Error> {
+#[inline(always)]
+fn boolean(what: &'static str, value: fmi2Boolean) -> Result<bool, Error> {
     match value {
         v if v == fmi2True as fmi2Boolean => Ok(true),
         v if v == fmi2False as fmi2Boolean => Ok(false),
-        v => Err(Error::Refused(format!(
-            "{what} = {v} is not an fmi2Boolean: only fmi2True (1) and fmi2False (0) are accepted"
-        ))),
+        v => Err(not_a_boolean(what, v)),
     }
+}
+
+#[cold]
+#[inline(never)]
+fn not_a_boolean(what: &str, v: fmi2Boolean) -> Error {
+    Error::Refused(format!(
+        "{what} = {v} is not an fmi2Boolean: only fmi2True (1) and fmi2False (0) are accepted"
+    ))
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -277,7 +277,7 @@ impl<M: FmuModel> Instance<M> {
             self.state,
             State::InitializationMode | State::EventMode | State::ContinuousTimeMode
         ) {
-            return self.get_values(BaseType::Real, Some(vrs), Some(out), real);
+            return self.get_reals_in_general(vrs, out);
         }
         for (&vr, slot) in vrs.iter().zip(out.iter_mut()) {
             *slot = match self.model.read_real(vr) {
@@ -286,6 +286,12 @@ impl<M: FmuModel> Instance<M> {
             };
         }
         Ok(())
+    }
+
+    /// fmi2GetReal where the model may have to be brought up to date first.
+    #[inline(never)]
+    fn get_reals_in_general(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), Error> {
+        self.get_values(BaseType::Real, Some(vrs), Some(out), real)
     }
 
     /// One value of fmi2GetReal that [`FmuModel::read_real`] did not answer.
@@ -452,7 +458,9 @@ impl<M: FmuModel> Instance<M> {
     /// comparisons.
     #[inline(always)]
     pub fn do_step(&mut self, current: f64, h: f64) -> Result<(), Error> {
-        if !(h.is_finite() && h > 0.0 && (current + h).is_finite()) {
+        // h finite and > 0, and current + h finite; in comparisons (false for NaN) rather
+        // than is_finite's bit tests, which cost more on this path than the rest of the layer.
+        if !(h > 0.0 && h <= f64::MAX && (current + h).abs() <= f64::MAX) {
             return Err(invalid_step(h));
         }
         match self.model.do_step(current, h) {

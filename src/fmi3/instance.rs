@@ -435,14 +435,50 @@ impl Instance {
 
     /// Checks the array arguments of fmi3Get*/fmi3Set*: non-null when counts are positive and
     /// one value per scalar reference.
+    #[inline]
     pub fn check_counts(&self, function: &str, n_refs: usize, n_values: usize) -> bool {
-        if n_refs == n_values {
-            return true;
-        }
+        n_refs == n_values || self.counts_differ(function, n_refs, n_values)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn counts_differ(&self, function: &str, n_refs: usize, n_values: usize) -> bool {
         self.error(&format!(
             "{function}: nValues = {n_values} but nValueReferences = {n_refs}; every variable of this FMU is a scalar, so they must be equal"
         ));
         false
+    }
+
+    /// fmi3GetFloat64, the hot path of every importer's output loop: in Step Mode, Terminated
+    /// and Error (no output to bring up to date first) each value is one table lookup in the
+    /// model ([`FmuModel::read_real`], as for fmi2GetReal). Time, the event indicators, what
+    /// the table does not answer and the other states take [`Self::get_values`], which gives
+    /// the same values and refusals.
+    #[inline]
+    pub fn get_float64s(&mut self, vrs: Option<&[u32]>, values: Option<&mut [f64]>) -> fmi3Status {
+        const FUNCTION: &str = "fmi3GetFloat64";
+        let real = |v| match v {
+            Scalar::Real(x) => Some(x),
+            _ => None,
+        };
+        let (Some(vrs), Some(values)) = (vrs, values) else {
+            return self.get_values(FUNCTION, Type3::Float64, None, None::<&mut [f64]>, real);
+        };
+        if matches!(
+            self.state,
+            State::StepMode | State::Terminated | State::Error
+        ) && vrs.iter().zip(values.iter_mut()).all(|(&r, slot)| {
+            match FmuModel::read_real(&self.model, r) {
+                Some(v) => {
+                    *slot = v;
+                    true
+                }
+                None => false,
+            }
+        }) {
+            return OK;
+        }
+        self.get_values(FUNCTION, Type3::Float64, Some(vrs), Some(values), real)
     }
 
     pub fn get_values<T>(

@@ -486,10 +486,25 @@ macro_rules! setter {
     };
 }
 
-getter!(fmi3GetFloat64, fmi3Float64, Type3::Float64, |v| match v {
-    Scalar::Real(x) => Some(x),
-    _ => None,
-});
+/// # Safety
+/// FMI 3.0 arguments: `vr` points to `nvr` references, `values` to `n_values` elements.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi3GetFloat64(
+    instance: fmi3Instance,
+    vr: *const fmi3ValueReference,
+    nvr: usize,
+    values: *mut fmi3Float64,
+    n_values: usize,
+) -> fmi3Status {
+    guard(instance, "fmi3GetFloat64", |inst| {
+        if !inst.check_counts("fmi3GetFloat64", nvr, n_values) {
+            return ERROR;
+        }
+        // SAFETY: FMI 3.0 contract on the arrays.
+        let (vrs, values) = unsafe { (slice(vr, nvr), slice_mut(values, n_values)) };
+        inst.get_float64s(vrs, values)
+    })
+}
 getter!(fmi3GetInt32, fmi3Int32, Type3::Int32, |v| match v {
     Scalar::Integer(x) => Some(x),
     _ => None,
