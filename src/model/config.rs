@@ -610,7 +610,7 @@ fn pilot_run(cfg: &Config, substep: f64, duration: f64) -> PilotRun {
         {
             break;
         }
-        let Some(now) = sim.cache.as_ref().map(|c| c.now) else {
+        let Some(now) = sim.cache.as_ref().map(|c| c.now()) else {
             break;
         };
         let y = &sim.y;

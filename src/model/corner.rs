@@ -46,7 +46,11 @@ impl Simulation {
         let body = cfg.excitation_at(self.time, external).body;
         self.y[Z_S] = body.z;
         self.y[VZ_S] = body.vz;
-        if let Some(dy) = self.cache.as_mut().and_then(|c| c.dy.as_mut()) {
+        if let Some(super::solver::Evaluation {
+            end: super::solver::End::Rk4 { dy, .. },
+            ..
+        }) = self.cache.as_mut()
+        {
             dy[Z_S] = body.vz;
         }
     }

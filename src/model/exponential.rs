@@ -98,7 +98,13 @@ fn column<const N: usize, const M: usize>(m: &SMatrix<f64, N, M>, j: usize) -> [
 /// (4) and to the remainder's Hermite data (4).
 #[derive(Clone, Debug)]
 pub(super) struct Mechanics {
-    pub columns: [[f64; 4]; 12],
+    /// `e^{Ah}` (4 columns) and the responses to the tyre force's monomials (4).
+    pub free: [[f64; 4]; 8],
+    /// The responses to the remainder's start data `(rho_0, h rho'_0)` when its end is
+    /// extrapolated linearly from them (`rho_1 = rho_0 + h rho'_0`, `h rho'_1 = h rho'_0`).
+    pub predict: [[f64; 4]; 2],
+    /// The responses to the remainder's end data `(rho_1, h rho'_1)`.
+    pub correct: [[f64; 4]; 2],
 }
 
 impl Mechanics {
@@ -110,12 +116,14 @@ impl Mechanics {
         let (_, remainder) = discretise(&a, &b_remainder, h);
         let remainder = hermite(&remainder);
         let phi: Matrix4<f64> = phi;
+        let [r0, r1, r2, r3] = remainder;
         Mechanics {
-            columns: std::array::from_fn(|c| match c {
+            free: std::array::from_fn(|c| match c {
                 0..4 => column(&phi, c),
-                4..8 => tyre[c - 4].into(),
-                _ => remainder[c - 8].into(),
+                _ => tyre[c - 4].into(),
             }),
+            predict: [(r0 + r2).into(), (r1 + r2 + r3).into()],
+            correct: [r2.into(), r3.into()],
         }
     }
 }
@@ -196,7 +204,11 @@ impl Propagator {
     /// Whether the matrices are all finite (extreme parameters can overflow them; then the
     /// solver keeps RK4).
     pub fn is_finite(&self) -> bool {
-        let mech = |m: &Mechanics| m.columns.iter().flatten().all(|v| v.is_finite());
+        let mech = |m: &Mechanics| {
+            [&m.free[..], &m.predict[..], &m.correct[..]]
+                .iter()
+                .all(|columns| columns.iter().flatten().all(|v| v.is_finite()))
+        };
         mech(&self.contact)
             && self.air.as_ref().is_none_or(mech)
             && self

@@ -11,6 +11,15 @@ use super::rhs::ExternalInputs;
 use super::solver::Simulation;
 use super::state::{INT_AW2, INT_AW4, INT_FT2, INT_OFF, INT_Z2, VZ_S, VZ_U, Z_S, Z_U};
 
+/// The air spring's outputs.
+struct SpringOutputs {
+    volume: f64,
+    pressure: f64,
+    stiffness: f64,
+    /// Total force, N.
+    force: f64,
+}
+
 /// Computes every output at `sim`'s time (since the start) and state (from the cached end-of-substep evaluation
 /// when it is still valid) into `variables.outputs`.
 pub(super) fn update(
@@ -32,17 +41,44 @@ pub(super) fn update(
         }
         _ => cfg.excitation_at(sim.time, external),
     };
-    let now = match &sim.cache {
-        Some(c) if c.time == sim.time && c.excitation == excitation => c.now,
-        _ => cfg.rhs(excitation, &sim.y, in_window).map_err(discard)?.1,
+    let spring_law = &cfg.car.air_spring;
+    // The instant from the cached end of the last substep when it is still the model now; the
+    // spring's state from the exponential integrator's end data without evaluating the law
+    // again.
+    let cached = sim
+        .cache
+        .as_ref()
+        .filter(|c| c.time == sim.time && c.excitation == excitation);
+    let (now, spring) = match cached.map(|c| (c, c.point())) {
+        Some((c, Some(p))) => {
+            let now = c.now();
+            let spring = SpringOutputs {
+                volume: spring_law.volume(now.stroke),
+                pressure: p.spring.pressure,
+                stiffness: p.spring.stiffness,
+                force: p.spring.force + spring_law.static_force(),
+            };
+            (now, spring)
+        }
+        cached => {
+            let now = match cached {
+                Some((c, None)) => c.now(),
+                _ => cfg.rhs(excitation, &sim.y, in_window).map_err(discard)?.1,
+            };
+            let state = spring_law
+                .state_at(now.stroke, now.acc.pressure)
+                .map_err(discard)?;
+            let spring = SpringOutputs {
+                volume: state.volume,
+                pressure: state.pressure,
+                stiffness: state.stiffness,
+                force: state.force,
+            };
+            (now, spring)
+        }
     };
     let y = &sim.y;
     let stroke = now.stroke;
-    let spring = cfg
-        .car
-        .air_spring
-        .state_at(stroke, now.acc.pressure)
-        .map_err(discard)?;
     let speed = match &cfg.road {
         RoadInput::Internal { speed, .. } => *speed,
         RoadInput::External => variables.parameters.v,

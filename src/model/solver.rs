@@ -43,11 +43,37 @@ pub(super) struct Evaluation {
     pub time: f64,
     pub in_window: bool,
     pub excitation: Excitation,
-    /// The whole right-hand side, after an RK4 substep (its next first stage).
-    pub dy: Option<State>,
-    /// The exponential integrator's start data, after one of its substeps.
-    pub point: Option<Point>,
-    pub now: Instant,
+    pub end: End,
+}
+
+/// What the last substep left at its end.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum End {
+    /// After an RK4 substep: the whole right-hand side (the next substep's first stage) and
+    /// what its evaluation gave.
+    Rk4 { dy: State, now: Instant },
+    /// After an exponential substep: its end data (the next one's start) and the stroke.
+    Exponential { point: Point, stroke: f64 },
+}
+
+impl Evaluation {
+    /// The model's instantaneous values at the end of the substep.
+    #[inline]
+    pub fn now(&self) -> Instant {
+        match &self.end {
+            End::Rk4 { now, .. } => *now,
+            End::Exponential { point, stroke } => point.instant(self.excitation, *stroke),
+        }
+    }
+
+    /// The exponential integrator's start data, if the last substep was one of its.
+    #[inline]
+    pub fn point(&self) -> Option<&Point> {
+        match &self.end {
+            End::Exponential { point, .. } => Some(point),
+            End::Rk4 { .. } => None,
+        }
+    }
 }
 
 /// What the exponential integrator needs at either end of a substep, from the state and the
@@ -100,15 +126,15 @@ fn mechanics_point(
     prop: &Propagator,
     excitation: &Excitation,
     f_act_rate: f64,
-    y: &State,
+    [z_s, vz_s, z_u, vz_u]: [f64; 4],
 ) -> Result<Point, AirSpringError> {
     let road = excitation.road();
     let car = &cfg.car;
-    let z = y[Z_S] - y[Z_U];
-    let z_rate = y[VZ_S] - y[VZ_U];
+    let z = z_s - z_u;
+    let z_rate = vz_s - vz_u;
     let spring = prop.spring.at(z)?;
     let damper_force = car.c * z_rate;
-    let tyre = car.tyre.force(road.q - y[Z_U], road.dq - y[VZ_U]);
+    let tyre = car.tyre.force(road.q - z_u, road.dq - vz_u);
     // As `QuarterCar::accelerations`: a zero actuator leaves the damper term bit for bit.
     let suspension = spring.force - (damper_force - excitation.f_act);
     let a_s = suspension * prop.inv_m_s;
@@ -139,6 +165,12 @@ fn with_filter(prop: &Propagator, mut p: Point, x: &FilterVector) -> Point {
     p
 }
 
+/// The four mechanical states z_s, vz_s, z_u, vz_u.
+#[inline(always)]
+fn mechanical(y: &State) -> [f64; 4] {
+    [y[Z_S], y[VZ_S], y[Z_U], y[VZ_U]]
+}
+
 fn filter_state(y: &State) -> FilterVector {
     y.fixed_rows::<{ crate::comfort::WK_STATES }>(WK)
         .into_owned()
@@ -154,7 +186,7 @@ fn point_at(
 ) -> Result<Point, AirSpringError> {
     Ok(with_filter(
         prop,
-        mechanics_point(cfg, prop, excitation, f_act_rate, y)?,
+        mechanics_point(cfg, prop, excitation, f_act_rate, mechanical(y))?,
         &filter_state(y),
     ))
 }
@@ -166,27 +198,34 @@ fn corrected_trapezoid(h: f64, f0: f64, df0: f64, f1: f64, df1: f64) -> f64 {
     h * (0.5 * (f0 + f1) + h * (df0 - df1) / 12.0)
 }
 
-/// One regular substep of the exponential integrator from `t` (state `y0`, start data `p0`,
-/// road `road0`) to `t + h`. `None` if the tyre's contact changed within it (the caller takes
-/// the substep by RK4 with the crossing located instead).
+/// One regular substep of the exponential integrator from `t` to `t + h`, in place: `y` and `p`
+/// (the state and its [`Point`] at `t`, road `road0`) become the state and point at `t + h`
+/// (road `road1`). Returns the substep's share of the integral of a_w^2 (for the MTVV bins);
+/// `None`, with `y` and `p` untouched, if the tyre's contact changed within it (the caller
+/// takes the substep by RK4 with the crossing located instead). On a Discard `y` and `p` are
+/// untouched too. Everything is computed into locals and written once at the end.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn exponential_substep(
     cfg: &Config,
     prop: &Propagator,
     t: f64,
-    y0: &State,
-    p0: &Point,
+    y: &mut State,
+    p: &mut Point,
     road0: &Excitation,
     road1: &Excitation,
     external: &ExternalInputs,
     in_window: bool,
-) -> Result<Option<(State, Point)>, AirSpringError> {
+) -> Result<Option<f64>, ModelError> {
+    let discard = |e: AirSpringError| ModelError::Discard {
+        message: e.to_string(),
+        last_successful_time: t,
+    };
     let h = prop.substep;
     let tyre = &cfg.car.tyre;
     let cubic = cfg.road_cubic(t, h, road0.road(), road1.road(), external);
     let f_act_rate1 = cfg.f_act_rate(t + h, external);
-    let contact = p0.tyre.contact;
+    let contact = p.tyre.contact;
     let (mech, w) = if contact {
         (
             &prop.contact,
@@ -198,81 +237,108 @@ fn exponential_substep(
             None => return Ok(None),
         }
     };
-    let mut u = [
-        y0[Z_S], y0[VZ_S], y0[Z_U], y0[VZ_U], w[0], w[1], w[2], w[3], 0.0, 0.0, 0.0, 0.0,
-    ];
+    let m0 = mechanical(y);
+    let mut m1 = combine(
+        &mech.free,
+        &[m0[0], m0[1], m0[2], m0[3], w[0], w[1], w[2], w[3]],
+    );
     if prop.nonlinear
-        || p0.remainder != 0.0
-        || p0.remainder_rate != 0.0
+        || p.remainder != 0.0
+        || p.remainder_rate != 0.0
         || road1.f_act != 0.0
         || f_act_rate1 != 0.0
     {
-        // The end's remainder predicted by extrapolating it linearly, then corrected once.
-        let (rho0, hrho0) = (p0.remainder, h * p0.remainder_rate);
-        u[8..].copy_from_slice(&[rho0, hrho0, rho0 + hrho0, hrho0]);
-        let predicted = combine(&mech.columns, &u);
+        // The end's remainder predicted by extrapolating it linearly (the `predict` columns),
+        // then corrected once (the difference along the end's Hermite columns).
+        let (rho0, hrho0) = (p.remainder, h * p.remainder_rate);
+        let predicted = add(m1, combine(&mech.predict, &[rho0, hrho0]));
         let z = predicted[0] - predicted[2];
-        let spring = prop.spring.at(z)?;
-        u[10] = spring.force + prop.k_air0 * z + road1.f_act;
-        u[11] =
+        let spring = prop.spring.at(z).map_err(discard)?;
+        let rho1 = spring.force + prop.k_air0 * z + road1.f_act;
+        let hrho1 =
             h * ((prop.k_air0 - spring.stiffness) * (predicted[1] - predicted[3]) + f_act_rate1);
+        m1 = add(
+            predicted,
+            combine(&mech.correct, &[rho1 - (rho0 + hrho0), hrho1 - hrho0]),
+        );
     }
-    let m1 = combine(&mech.columns, &u);
-    let mut y1 = *y0;
-    y1[Z_S] = m1[0];
-    y1[VZ_S] = m1[1];
-    y1[Z_U] = m1[2];
-    y1[VZ_U] = m1[3];
-    let p1 = mechanics_point(cfg, prop, road1, f_act_rate1, &y1)?;
+    let mut p1 = mechanics_point(cfg, prop, road1, f_act_rate1, m1).map_err(discard)?;
     if p1.tyre.contact != contact {
         return Ok(None);
     }
-    let p1 = match &prop.filter {
-        Some(f) => {
-            let mut u = [0.0; WK_STATES + 4];
-            u[..WK_STATES].copy_from_slice(&y0.as_slice()[WK..WK + WK_STATES]);
-            u[WK_STATES..].copy_from_slice(&[p0.a_s, h * p0.jerk, p1.a_s, h * p1.jerk]);
-            let x1 = FilterVector::from(combine(&f.columns, &u));
-            y1.fixed_rows_mut::<WK_STATES>(WK).copy_from(&x1);
-            let p1 = with_filter(prop, p1, &x1);
-            if in_window {
-                let (a0, a1) = (p0.a_w, p1.a_w);
-                let (da0, da1) = (p0.a_w_rate, p1.a_w_rate);
-                let (a0_2, a1_2) = (a0 * a0, a1 * a1);
-                y1[INT_AW2] += corrected_trapezoid(h, a0_2, 2.0 * a0 * da0, a1_2, 2.0 * a1 * da1);
-                y1[INT_AW4] += corrected_trapezoid(
-                    h,
-                    a0_2 * a0_2,
-                    4.0 * a0_2 * a0 * da0,
-                    a1_2 * a1_2,
-                    4.0 * a1_2 * a1 * da1,
-                );
-                let (f0, f1) = (p0.tyre.dynamic, p1.tyre.dynamic);
-                let (df0, df1) = if contact {
-                    let (q0, q1) = RoadCubic::rates(&cubic.q, h);
-                    let (d0, d1) = RoadCubic::rates(&cubic.dq, h);
-                    (
-                        tyre.k_t * (q0 - y0[VZ_U]) + tyre.c_t * (d0 - p0.a_u),
-                        tyre.k_t * (q1 - y1[VZ_U]) + tyre.c_t * (d1 - p1.a_u),
-                    )
-                } else {
-                    (0.0, 0.0)
-                };
-                y1[INT_FT2] +=
-                    corrected_trapezoid(h, f0 * f0, 2.0 * f0 * df0, f1 * f1, 2.0 * f1 * df1);
-                let (z0, z1) = (y0[Z_S] - y0[Z_U], y1[Z_S] - y1[Z_U]);
-                let (dz0, dz1) = (y0[VZ_S] - y0[VZ_U], y1[VZ_S] - y1[VZ_U]);
-                y1[INT_Z2] +=
-                    corrected_trapezoid(h, z0 * z0, 2.0 * z0 * dz0, z1 * z1, 2.0 * z1 * dz1);
-                if !contact {
-                    y1[INT_OFF] += h;
-                }
+    // The filter and the statistics' increments (zero outside the window and without the
+    // evaluation).
+    let mut x1 = [0.0; WK_STATES];
+    let mut gain = [0.0; 5];
+    if let Some(f) = &prop.filter {
+        let mut u = [0.0; WK_STATES + 4];
+        u[..WK_STATES].copy_from_slice(&y.as_slice()[WK..WK + WK_STATES]);
+        u[WK_STATES..].copy_from_slice(&[p.a_s, h * p.jerk, p1.a_s, h * p1.jerk]);
+        x1 = combine(&f.columns, &u);
+        p1 = with_filter(prop, p1, &FilterVector::from(x1));
+        if in_window {
+            let (a0, a1) = (p.a_w, p1.a_w);
+            let (da0, da1) = (p.a_w_rate, p1.a_w_rate);
+            let (a0_2, a1_2) = (a0 * a0, a1 * a1);
+            gain[0] = corrected_trapezoid(h, a0_2, 2.0 * a0 * da0, a1_2, 2.0 * a1 * da1);
+            gain[1] = corrected_trapezoid(
+                h,
+                a0_2 * a0_2,
+                4.0 * a0_2 * a0 * da0,
+                a1_2 * a1_2,
+                4.0 * a1_2 * a1 * da1,
+            );
+            let (f0, f1) = (p.tyre.dynamic, p1.tyre.dynamic);
+            let (df0, df1) = if contact {
+                let (q0, q1) = RoadCubic::rates(&cubic.q, h);
+                let (d0, d1) = RoadCubic::rates(&cubic.dq, h);
+                (
+                    tyre.k_t * (q0 - m0[3]) + tyre.c_t * (d0 - p.a_u),
+                    tyre.k_t * (q1 - m1[3]) + tyre.c_t * (d1 - p1.a_u),
+                )
+            } else {
+                (0.0, 0.0)
+            };
+            gain[2] = corrected_trapezoid(h, f0 * f0, 2.0 * f0 * df0, f1 * f1, 2.0 * f1 * df1);
+            let (z0, z1) = (m0[0] - m0[2], m1[0] - m1[2]);
+            let (dz0, dz1) = (m0[1] - m0[3], m1[1] - m1[3]);
+            gain[3] = corrected_trapezoid(h, z0 * z0, 2.0 * z0 * dz0, z1 * z1, 2.0 * z1 * dz1);
+            if !contact {
+                gain[4] = h;
             }
-            p1
         }
-        None => p1,
-    };
-    Ok(Some((y1, p1)))
+    }
+    // One sum: an infinity or NaN anywhere makes it non-finite.
+    let sum = m1.iter().chain(&x1).chain(&gain).sum::<f64>()
+        + (y[INT_AW2] + y[INT_AW4] + y[INT_FT2] + y[INT_Z2]);
+    if !sum.is_finite() {
+        return Err(non_finite(t));
+    }
+    if p1.spring.stiffness > cfg.k_air_limit {
+        return Err(stiffened(cfg, m1[0] - m1[2], p1.spring.stiffness, t));
+    }
+    y[Z_S] = m1[0];
+    y[VZ_S] = m1[1];
+    y[Z_U] = m1[2];
+    y[VZ_U] = m1[3];
+    if prop.filter.is_some() {
+        y.as_mut_slice()[WK..WK + WK_STATES].copy_from_slice(&x1);
+        if in_window {
+            y[INT_AW2] += gain[0];
+            y[INT_AW4] += gain[1];
+            y[INT_FT2] += gain[2];
+            y[INT_Z2] += gain[3];
+            y[INT_OFF] += gain[4];
+        }
+    }
+    *p = p1;
+    Ok(Some(gain[0]))
+}
+
+/// `a + b`, element by element.
+#[inline(always)]
+fn add<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+    std::array::from_fn(|i| a[i] + b[i])
 }
 
 impl Simulation {
@@ -305,7 +371,24 @@ impl Simulation {
         // from the exact multiples of its step by rounding (t += h).
         let snap = eps.max(1e-6 * cfg.substep);
         let mut substeps = 0;
+        // Regular substeps first: most calls are nothing else.
+        let lane = cfg
+            .propagator
+            .as_ref()
+            .filter(|_| cfg.road_node_interval.is_none());
+        if let Some(prop) = lane {
+            substeps += self.regular_run(cfg, prop, t_end, external, eps, snap)?;
+        }
         while t_end - self.time > eps {
+            if substeps > 0
+                && let Some(prop) = lane
+            {
+                let run = self.regular_run(cfg, prop, t_end, external, eps, snap)?;
+                substeps += run;
+                if run > 0 {
+                    continue;
+                }
+            }
             let t = self.time;
             let in_window = t >= cfg.evaluation_start - snap;
             // Next boundary no substep may straddle: window start, then the MTVV bins.
@@ -360,44 +443,34 @@ impl Simulation {
                     Some(Evaluation {
                         time,
                         excitation,
-                        point: Some(p),
+                        end: End::Exponential { point: p, .. },
                         ..
                     }) if *time == t && *excitation == road_start && p.f_act_rate == f_act_rate => {
                         *p
                     }
                     _ => point_at(cfg, prop, &road_start, f_act_rate, &y0).map_err(discard)?,
                 };
-                if let Some((y1, p1)) = exponential_substep(
+                let (mut y1, mut p1) = (y0, p0);
+                if let Some(energy) = exponential_substep(
                     cfg,
                     prop,
                     t,
-                    &y0,
-                    &p0,
+                    &mut y1,
+                    &mut p1,
                     &road_start,
                     &road_end,
                     external,
                     in_window,
-                )
-                .map_err(discard)?
-                {
-                    // One sum: an infinity or NaN anywhere makes it non-finite.
-                    if !y1.iter().sum::<f64>().is_finite() {
-                        return Err(non_finite(t));
-                    }
+                )? {
                     let stroke = y1[Z_S] - y1[Z_U];
-                    if p1.spring.stiffness > cfg.k_air_limit {
-                        return Err(stiffened(cfg, stroke, p1.spring.stiffness, t));
-                    }
-                    let now = p1.instant(road_end, stroke);
                     self.cache = Some(Evaluation {
                         time: t_next,
                         in_window: t_next >= cfg.evaluation_start - snap,
                         excitation: road_end,
-                        dy: None,
-                        point: Some(p1),
-                        now,
+                        end: End::Exponential { point: p1, stroke },
                     });
-                    self.commit(y1, &y0, t_next, step, in_window, hits_boundary, now.a_w);
+                    self.y = y1;
+                    self.commit(t_next, step, in_window, hits_boundary, energy, p1.a_w);
                     substeps += 1;
                     continue;
                 }
@@ -409,9 +482,7 @@ impl Simulation {
                     time,
                     in_window: w,
                     excitation,
-                    dy: Some(dy),
-                    now,
-                    ..
+                    end: End::Rk4 { dy, now },
                 }) if *time == t && *w == in_window && *excitation == road_start => {
                     (*dy, now.acc.tyre.contact)
                 }
@@ -486,35 +557,168 @@ impl Simulation {
                 time: t_next,
                 in_window: in_window_next,
                 excitation: now.excitation,
-                dy: Some(dy_end),
-                point: None,
-                now,
+                end: End::Rk4 { dy: dy_end, now },
             });
-            self.commit(y1, &y0, t_next, step, in_window, hits_boundary, now.a_w);
+            self.y = y1;
+            self.commit(
+                t_next,
+                step,
+                in_window,
+                hits_boundary,
+                y1[INT_AW2] - y0[INT_AW2],
+                now.a_w,
+            );
             substeps += 1;
         }
         Ok(substeps)
     }
 
-    /// Takes the substep of `step` s to `t_next` that ended in `y1`, with the statistics
-    /// beside the state.
-    #[allow(clippy::too_many_arguments)]
+    /// The start of a substep at `t` (the FMU's time): the road there (the internal road from
+    /// the end of the last substep, a function of time alone) and the inputs, which may have
+    /// changed at the communication point.
     #[inline]
+    fn start_excitation(&self, cfg: &Config, t: f64, external: &ExternalInputs) -> Excitation {
+        match (&cfg.road, &self.cache) {
+            (RoadInput::Internal { .. }, Some(c)) if c.time == t => {
+                cfg.excitation_on(t, external, c.excitation.road())
+            }
+            _ => cfg.excitation_at(t, external),
+        }
+    }
+
+    /// The fast lane: regular substeps of the exponential integrator one after another, the
+    /// start of each the end of the last, for as long as nothing needs the general loop of
+    /// [`Simulation::advance`]. Stops before a substep that is cut short (by the communication
+    /// point or a boundary of the window or of an MTVV bin) and at one in which the tyre's
+    /// contact changes; the general loop takes that one. The numbers are those of the general
+    /// loop's exponential substeps: the same function, the same order.
+    #[inline]
+    fn regular_run(
+        &mut self,
+        cfg: &Config,
+        prop: &Propagator,
+        t_end: f64,
+        external: &ExternalInputs,
+        eps: f64,
+        snap: f64,
+    ) -> Result<usize, ModelError> {
+        let h = prop.substep;
+        let t = self.time;
+        if t_end - t < h - eps {
+            return Ok(0);
+        }
+        let road0 = self.start_excitation(cfg, t, external);
+        let f_act_rate = cfg.f_act_rate(t, external);
+        let cached = matches!(&self.cache, Some(Evaluation {
+                time,
+                excitation,
+                end: End::Exponential { point, .. },
+                ..
+            }) if *time == t && *excitation == road0 && point.f_act_rate == f_act_rate);
+        if !cached {
+            let point = point_at(cfg, prop, &road0, f_act_rate, &self.y).map_err(|e| {
+                ModelError::Discard {
+                    message: e.to_string(),
+                    last_successful_time: t,
+                }
+            })?;
+            self.cache = Some(Evaluation {
+                time: t,
+                in_window: t >= cfg.evaluation_start - snap,
+                excitation: road0,
+                end: End::Exponential {
+                    point,
+                    stroke: self.y[Z_S] - self.y[Z_U],
+                },
+            });
+        }
+        let Some(Evaluation {
+            time: cache_time,
+            in_window: cache_in_window,
+            excitation: cache_road,
+            end:
+                End::Exponential {
+                    point,
+                    stroke: cache_stroke,
+                },
+        }) = &mut self.cache
+        else {
+            return Ok(0);
+        };
+        let mut taken = 0;
+        loop {
+            let t = self.time;
+            let remaining = t_end - t;
+            if remaining < h - eps {
+                break;
+            }
+            let (t_next, step) = if remaining <= h + eps {
+                (t_end, h.min(remaining))
+            } else {
+                (t + h, h)
+            };
+            let in_window = t >= cfg.evaluation_start - snap;
+            let boundary = if in_window {
+                cfg.evaluation_start + (self.running.completed_bins() + 1) as f64 * MTVV_BIN
+            } else {
+                cfg.evaluation_start
+            };
+            let hits_boundary = boundary <= t_next + snap;
+            if hits_boundary && boundary < t_next - snap {
+                break;
+            }
+            let road1 = cfg.excitation_at(t_next, external);
+            let Some(energy) = exponential_substep(
+                cfg,
+                prop,
+                t,
+                &mut self.y,
+                point,
+                cache_road,
+                &road1,
+                external,
+                in_window,
+            )?
+            else {
+                break;
+            };
+            *cache_road = road1;
+            // As `commit`, which the borrow of the cache keeps out of reach here.
+            self.time = t_next;
+            if in_window {
+                self.window_time += step;
+                self.running.accumulate(energy);
+                if hits_boundary {
+                    self.running.close_bin();
+                }
+                self.peak_a_w = self.peak_a_w.max(point.a_w.abs());
+            }
+            taken += 1;
+        }
+        if taken > 0 {
+            *cache_time = self.time;
+            *cache_in_window = self.time >= cfg.evaluation_start - snap;
+            *cache_stroke = self.y[Z_S] - self.y[Z_U];
+        }
+        Ok(taken)
+    }
+
+    /// Takes the substep of `step` s to `t_next` (the state already stored), with the
+    /// statistics beside the state: `energy` is the substep's share of the integral of a_w^2.
+    #[inline(always)]
     fn commit(
         &mut self,
-        y1: State,
-        y0: &State,
         t_next: f64,
         step: f64,
         in_window: bool,
         hits_boundary: bool,
+        energy: f64,
         a_w: f64,
     ) {
-        self.y = y1;
         self.time = t_next;
         if in_window {
             self.window_time += step;
-            self.running.accumulate(y1[INT_AW2] - y0[INT_AW2]);
+            self.running.accumulate(energy);
             if hits_boundary {
                 self.running.close_bin();
             }

@@ -295,37 +295,73 @@ pub struct SpringPoint {
 /// Largest |u| = alpha |z - z_k| / V_k of the series below: half an anchor spacing over the
 /// smallest tabulated volume (V_0 / 2).
 const GAS_SERIES_REACH: f64 = 0.002;
-/// Degree of the binomial series of (1 + u)^-n: the next term is below 4e-16 for |u| <= 0.002
-/// and n <= 1.4 (its coefficient is at most 3.1).
+/// Degree of the binomial series of (1 + u)^-n and (1 + u)^-(n+1): the next term is below
+/// 4e-16 for |u| <= 0.002 and n <= 1.4 (its coefficient is at most 3.1, and 5.3 for n + 1).
 const GAS_SERIES_DEGREE: usize = 6;
 
-/// The air spring of eqs. 4 and 9 without a `powf` per evaluation: the gas law
+/// 1.5 * 2^52: `(y + ROUNDING) - ROUNDING` is `y` rounded to the nearest integer for |y| <
+/// 2^51, and the bits of `y + ROUNDING` minus those of `ROUNDING` are that integer: two
+/// additions and an integer subtraction instead of a conversion round trip.
+const ROUNDING: f64 = 6_755_399_441_055_744.0;
+
+/// One anchor of the gas-law table.
+#[derive(Clone, Copy, Debug)]
+struct Anchor {
+    /// Stroke z_k, m.
+    z: f64,
+    /// Absolute pressure p_k, Pa.
+    pressure: f64,
+    /// alpha / V_k, 1/m: u = (z - z_k) alpha / V_k.
+    scale: f64,
+    /// p_k alpha / V_k, Pa/m: the factor of eq. 7's first term, n p alpha A / V.
+    pressure_scale: f64,
+}
+
+/// The air spring of eqs. 4 and 9 without a `powf` or a division per evaluation: the gas law
 /// `p = p_abs0 (V_0 / V)^n` is tabulated once, at initialization, on a lattice of strokes
-/// `z_k` (spacing 0.002 V_0 / alpha, from V_0 / 2 to 3 V_0), and between
-/// anchors it is the binomial series `p_k (1 + u)^-n`, `u = alpha (z - z_k) / V_k`, to degree 6
-/// (|u| <= 0.002, so the truncation is below 4e-16 relative: the same number as `powf` to
-/// rounding). Outside the table it is `powf`. The result is a pure function of the stroke: no
-/// anchor is carried from step to step, so FMU states need none.
+/// `z_k` (spacing 0.002 V_0 / alpha, from V_0 / 2 to 3 V_0), and between anchors it is the
+/// binomial series `p_k (1 + u)^-n`, `u = alpha (z - z_k) / V_k`, to degree 6 (|u| <= 0.002, so
+/// the truncation is below 4e-16 relative: the same number as `powf` to rounding); eq. 7's
+/// `p alpha / V` is `p_k alpha / V_k (1 + u)^-(n+1)` the same way. Both series are evaluated by
+/// Estrin's scheme (products in parallel rather than Horner's chain: this is on the critical
+/// path of every substep). Outside the table it is `powf`. The result is a pure function of
+/// the stroke: no anchor is carried from step to step, so FMU states need none.
 #[derive(Clone, Debug)]
 pub struct FastSpring {
     spring: AirSpring,
-    /// Per anchor: the absolute pressure p_k and alpha / V_k.
-    anchors: Vec<[f64; 2]>,
+    anchors: Vec<Anchor>,
     z_first: f64,
-    spacing: f64,
     inv_spacing: f64,
+    /// Coefficients of (1 + u)^-n and of (1 + u)^-(n+1).
     series: [f64; GAS_SERIES_DEGREE + 1],
+    series_next: [f64; GAS_SERIES_DEGREE + 1],
     design_stiffness: f64,
+    static_force: f64,
+}
+
+/// The binomial coefficients binom(-m, k), k = 0..=GAS_SERIES_DEGREE.
+fn binomial_series(m: f64) -> [f64; GAS_SERIES_DEGREE + 1] {
+    let mut series = [0.0; GAS_SERIES_DEGREE + 1];
+    series[0] = 1.0;
+    for k in 1..=GAS_SERIES_DEGREE {
+        // binom(-m, k) = binom(-m, k - 1) (-m - k + 1) / k
+        series[k] = series[k - 1] * (-m - (k as f64) + 1.0) / k as f64;
+    }
+    series
+}
+
+/// `sum c_k u^k` for degree 6 by Estrin's scheme.
+#[inline(always)]
+fn estrin(c: &[f64; GAS_SERIES_DEGREE + 1], u: f64) -> f64 {
+    let u2 = u * u;
+    let u4 = u2 * u2;
+    let low = (c[0] + c[1] * u) + u2 * (c[2] + c[3] * u);
+    let high = (c[4] + c[5] * u) + u2 * c[6];
+    low + u4 * high
 }
 
 impl FastSpring {
     pub fn new(spring: &AirSpring) -> Self {
-        let mut series = [0.0; GAS_SERIES_DEGREE + 1];
-        series[0] = 1.0;
-        for k in 1..=GAS_SERIES_DEGREE {
-            // binom(-n, k) = binom(-n, k - 1) (-n - k + 1) / k
-            series[k] = series[k - 1] * (-spring.n - (k as f64) + 1.0) / k as f64;
-        }
         let nonlinear = spring.kind == AirSpringKind::Nonlinear;
         let travel = spring.v_0 / spring.alpha;
         let (anchors, z_first, spacing) = if nonlinear && travel.is_finite() && travel > 0.0 {
@@ -337,10 +373,13 @@ impl FastSpring {
                 .map(|k| {
                     let z = z_first + k as f64 * spacing;
                     let volume = spring.volume(z);
-                    [
-                        p_abs0 * (spring.v_0 / volume).powf(spring.n),
-                        spring.alpha / volume,
-                    ]
+                    let pressure = p_abs0 * (spring.v_0 / volume).powf(spring.n);
+                    Anchor {
+                        z,
+                        pressure,
+                        scale: spring.alpha / volume,
+                        pressure_scale: pressure * spring.alpha / volume,
+                    }
                 })
                 .collect();
             (anchors, z_first, spacing)
@@ -351,37 +390,26 @@ impl FastSpring {
             spring: spring.clone(),
             anchors,
             z_first,
-            spacing,
             inv_spacing: 1.0 / spacing,
-            series,
+            series: binomial_series(spring.n),
+            series_next: binomial_series(spring.n + 1.0),
             design_stiffness: spring.design_height_stiffness(),
+            static_force: spring.static_force(),
         }
     }
 
     /// Memory of the table, bytes.
     pub fn memory_bytes(&self) -> usize {
-        self.anchors.len() * std::mem::size_of::<[f64; 2]>()
+        self.anchors.len() * std::mem::size_of::<Anchor>()
     }
 
-    /// Absolute pressure of the nonlinear spring at stroke `z` inside the bag's domain.
-    #[inline]
-    fn pressure(&self, z: f64) -> f64 {
-        let x = (z - self.z_first) * self.inv_spacing + 0.5;
-        // `as usize` truncates, which for x >= 0 is the floor: the nearest anchor.
-        if x >= 0.0
-            && let Some(&[p_k, scale]) = self.anchors.get(x as usize)
-        {
-            let z_k = self.z_first + (x as usize) as f64 * self.spacing;
-            let u = (z - z_k) * scale;
-            let mut sum = self.series[GAS_SERIES_DEGREE];
-            for c in self.series[..GAS_SERIES_DEGREE].iter().rev() {
-                sum = sum * u + c;
-            }
-            p_k * sum
-        } else {
-            let s = &self.spring;
-            s.static_absolute_pressure() * (s.v_0 / s.volume(z)).powf(s.n)
-        }
+    /// The nearest anchor to stroke `z`, if the table holds it.
+    #[inline(always)]
+    fn anchor(&self, z: f64) -> Option<&Anchor> {
+        let y = (z - self.z_first) * self.inv_spacing;
+        // A NaN, an infinity, a negative or a huge y gives an index far outside the table.
+        let index = (y + ROUNDING).to_bits().wrapping_sub(ROUNDING.to_bits());
+        self.anchors.get(usize::try_from(index).ok()?)
     }
 
     /// The spring at stroke `z`: the numbers of [`AirSpring::dynamic_force`] and
@@ -396,12 +424,24 @@ impl FastSpring {
         }
         match s.kind {
             AirSpringKind::Nonlinear => {
-                let pressure = self.pressure(z);
+                let (pressure, pressure_scale) = match self.anchor(z) {
+                    Some(k) => {
+                        let u = (z - k.z) * k.scale;
+                        (
+                            k.pressure * estrin(&self.series, u),
+                            k.pressure_scale * estrin(&self.series_next, u),
+                        )
+                    }
+                    None => {
+                        let pressure = s.static_absolute_pressure() * (s.v_0 / volume).powf(s.n);
+                        (pressure, pressure * s.alpha / volume)
+                    }
+                };
                 let gauge = pressure - s.p_a;
                 Ok(SpringPoint {
-                    force: gauge * area - s.static_force(),
+                    force: gauge * area - self.static_force,
                     pressure,
-                    stiffness: s.n * pressure * s.alpha * area / volume + gauge * s.beta,
+                    stiffness: s.n * area * pressure_scale + gauge * s.beta,
                 })
             }
             AirSpringKind::Linear => {
