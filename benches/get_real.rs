@@ -1,7 +1,8 @@
 //! Cost of fmi2GetReal through the C ABI (issue 15: <= 10 ns per value): one output per call
 //! (what fmpy's simulate_fmu does for one recorded output), ten outputs per call (per value),
 //! a continuous state, and fmi2SetReal of one input, each on an initialized Co-Simulation
-//! instance after a step. `scripts/bench.sh` runs this.
+//! instance after a step; then fmi3GetFloat64 of one and of ten outputs on an FMI 3.0
+//! Co-Simulation instance in Step Mode. `scripts/bench.sh` runs this.
 //!
 //! Measured in CPU time of the benchmark thread (CLOCK_THREAD_CPUTIME_ID), not wall time: the
 //! machine is shared, and a thread that waits for a core would otherwise count the other
@@ -16,6 +17,10 @@ use fmi::fmi2::binding::{fmi2CallbackFunctions, fmi2Component};
 use quarter_car_air_suspension::fmi2::{
     fmi2DoStep, fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2FreeInstance,
     fmi2GetReal, fmi2Instantiate, fmi2SetInteger, fmi2SetReal, fmi2SetupExperiment,
+};
+use quarter_car_air_suspension::fmi3::{
+    fmi3DoStep, fmi3EnterInitializationMode, fmi3ExitInitializationMode, fmi3FreeInstance,
+    fmi3GetFloat64, fmi3InstantiateCoSimulation,
 };
 use quarter_car_air_suspension::model_description::{GUID, vr};
 
@@ -170,6 +175,69 @@ fn get_real(c: &mut Criterion<ThreadCpuTime>) {
         })
     });
     group.finish();
+    let three = Instance3::new();
+    let mut group = c.benchmark_group("fmi3GetFloat64");
+    group.bench_function("1 output", |b| {
+        b.iter(|| unsafe {
+            fmi3GetFloat64(black_box(three.0), one.as_ptr(), 1, out.as_mut_ptr(), 1);
+        })
+    });
+    group.bench_function("10 outputs", |b| {
+        b.iter(|| unsafe {
+            fmi3GetFloat64(black_box(three.0), ten.as_ptr(), 10, out.as_mut_ptr(), 10);
+        })
+    });
+    group.finish();
+}
+
+/// An FMI 3.0 Co-Simulation instance in Step Mode after one step.
+struct Instance3(*mut std::ffi::c_void);
+
+impl Instance3 {
+    fn new() -> Self {
+        let name = CString::new("bench").unwrap();
+        let guid = CString::new(GUID).unwrap();
+        unsafe {
+            let c = fmi3InstantiateCoSimulation(
+                name.as_ptr(),
+                guid.as_ptr(),
+                c"".as_ptr(),
+                0,
+                0,
+                0,
+                0,
+                std::ptr::null(),
+                0,
+                std::ptr::null_mut(),
+                None,
+                None,
+            );
+            assert!(!c.is_null());
+            assert_eq!(fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 1, 10.0), 0);
+            assert_eq!(fmi3ExitInitializationMode(c), 0);
+            let (mut event, mut terminate, mut early, mut last) = (0, 0, 0, 0.0);
+            assert_eq!(
+                fmi3DoStep(
+                    c,
+                    0.0,
+                    1e-3,
+                    1,
+                    &mut event,
+                    &mut terminate,
+                    &mut early,
+                    &mut last
+                ),
+                0
+            );
+            Instance3(c)
+        }
+    }
+}
+
+impl Drop for Instance3 {
+    fn drop(&mut self) {
+        unsafe { fmi3FreeInstance(self.0) };
+    }
 }
 
 criterion_group! {
