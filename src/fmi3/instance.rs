@@ -270,6 +270,8 @@ impl Instance {
         }
     }
 
+    /// Inlined: with a constant category the search folds to two loads.
+    #[inline(always)]
     fn is_enabled(&self, category: &str) -> bool {
         let on = |name: &str| {
             LOG_CATEGORIES
@@ -289,14 +291,21 @@ impl Instance {
         }
     }
 
+    #[inline(always)]
     pub fn log_call(&self, function: &str) {
         if self.is_enabled("logCalls") {
-            self.log(
-                OK,
-                "logCalls",
-                &format!("{function} (state {})", self.state.name()),
-            );
+            self.log_call_now(function);
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn log_call_now(&self, function: &str) {
+        self.log(
+            OK,
+            "logCalls",
+            &format!("{function} (state {})", self.state.name()),
+        );
     }
 
     /// Logs an error and returns fmi3Error; the instance stays in its state.
@@ -322,10 +331,14 @@ impl Instance {
 
     /// True if the current state allows `function`; otherwise logs the state it is in and the
     /// states that allow it.
+    #[inline(always)]
     pub fn allow(&self, function: &str, states: &[State]) -> bool {
-        if states.contains(&self.state) {
-            return true;
-        }
+        states.contains(&self.state) || self.refuse_state(function, states)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn refuse_state(&self, function: &str, states: &[State]) -> bool {
         let allowed: Vec<&str> = states.iter().map(|s| s.name()).collect();
         self.error(&format!(
             "{function} must not be called in state {}; it is allowed in: {}",
@@ -337,10 +350,14 @@ impl Instance {
 
     /// True if this instance is of `kind`; otherwise logs that `function` belongs to the other
     /// interface.
+    #[inline(always)]
     pub fn only(&self, kind: Kind, function: &str) -> bool {
-        if self.kind == kind {
-            return true;
-        }
+        self.kind == kind || self.other_kind(kind, function)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn other_kind(&self, kind: Kind, function: &str) -> bool {
         self.error(&format!(
             "{function} is a {} function; this instance was instantiated for {}",
             kind.name(),
@@ -643,38 +660,64 @@ impl Instance {
 
     /// fmi3DoStep: returns the status and (eventHandlingNeeded, terminateSimulation,
     /// earlyReturn, lastSuccessfulTime).
+    /// fmi3DoStep; inlined into it, so that a step that succeeds costs the layer a few
+    /// comparisons (the refusals and the log line are out of line).
+    #[inline(always)]
     pub fn do_step(&mut self, current: f64, h: f64) -> (fmi3Status, [bool; 3], f64) {
         let function = "fmi3DoStep";
         let unchanged = |inst: &Self, status| (status, [false, false, false], inst.model.time());
         if !self.only(Kind::CoSimulation, function) || !self.allow(function, &[State::StepMode]) {
             return unchanged(self, ERROR);
         }
-        if !(h.is_finite() && h > 0.0 && (current + h).is_finite()) {
-            let status = self.error(&format!(
-                "{function}: communicationStepSize = {h} is invalid: it must be finite and > 0"
-            ));
-            return unchanged(self, status);
+        // h finite and > 0, and current + h finite, in comparisons (false for NaN).
+        if !(h > 0.0 && h <= f64::MAX && (current + h).abs() <= f64::MAX) {
+            return unchanged(self, self.invalid_step(h));
         }
         // The model checks the communication point (an absolute tolerance tied to the
         // substep), the work of one call and the clock's resolution.
         match self.model.do_step_at(current, h) {
             Ok(substeps) => {
                 if self.is_enabled("logSolver") {
-                    self.log(
-                        OK,
-                        "logSolver",
-                        &format!(
-                            "{function}: t = {current} s to {} s in {substeps} RK4 substeps",
-                            current + h
-                        ),
-                    );
+                    self.log_step(current, h, substeps);
                 }
                 (OK, [false, false, false], self.model.time())
             }
-            Err(ModelError::Discard {
+            Err(e) => self.step_failed(e),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn invalid_step(&self, h: f64) -> fmi3Status {
+        self.error(&format!(
+            "fmi3DoStep: communicationStepSize = {h} is invalid: it must be finite and > 0"
+        ))
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn log_step(&self, current: f64, h: f64, substeps: usize) {
+        self.log(
+            OK,
+            "logSolver",
+            &format!(
+                "fmi3DoStep: t = {current} s to {} s in {substeps} RK4 substeps",
+                current + h
+            ),
+        );
+    }
+
+    /// A step the model did not complete: a Discard sets terminateSimulation.
+    #[cold]
+    #[inline(never)]
+    fn step_failed(&mut self, error: ModelError) -> (fmi3Status, [bool; 3], f64) {
+        let function = "fmi3DoStep";
+        let unchanged = |inst: &Self, status| (status, [false, false, false], inst.model.time());
+        match error {
+            ModelError::Discard {
                 message,
                 last_successful_time,
-            }) => {
+            } => {
                 self.terminate_requested = true;
                 let status = self.discard(&format!(
                     "{function}: {message}; the step was cut at lastSuccessfulTime = {last_successful_time} s \
@@ -682,7 +725,7 @@ impl Instance {
                 ));
                 (status, [false, true, false], self.model.time())
             }
-            Err(e) => {
+            e => {
                 let status = self.error(&format!("{function}: {e}"));
                 unchanged(self, status)
             }
