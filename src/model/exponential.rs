@@ -166,8 +166,9 @@ impl Filter {
 /// Everything a regular substep needs, fixed at initialization.
 #[derive(Clone, Debug)]
 pub(super) struct Propagator {
-    /// The substep these matrices are for, s.
+    /// The substep these matrices are for, s, and its inverse.
     pub substep: f64,
+    pub inv_substep: f64,
     pub contact: Mechanics,
     /// With tyre lift-off: the wheel in the air.
     pub air: Option<Mechanics>,
@@ -187,6 +188,7 @@ impl Propagator {
         let k_air0 = car.air_spring.design_height_stiffness();
         Propagator {
             substep: h,
+            inv_substep: 1.0 / h,
             contact: Mechanics::new(car, k_air0, true, h),
             air: car
                 .tyre

@@ -338,7 +338,8 @@ impl Model {
         let result = self.sim.advance(cfg, elapsed_end, &external);
         self.sim.follow_body(cfg, &external);
         let result = result.and_then(|substeps| {
-            outputs::update(cfg, &self.sim, &external, &mut self.variables).map(|()| substeps)
+            outputs::update_after_step(cfg, &self.sim, &external, &mut self.variables)
+                .map(|()| substeps)
         });
         if result.is_err() {
             // Outputs describe the last valid state.

@@ -3,12 +3,12 @@
 
 use crate::comfort;
 use crate::model_description::{Outputs, Variables};
-use crate::physics::AirSpringError;
+use crate::physics::{AirSpringError, TyreForce};
 
 use super::ModelError;
 use super::config::{Config, RoadInput};
-use super::rhs::ExternalInputs;
-use super::solver::Simulation;
+use super::rhs::{ExternalInputs, Instant};
+use super::solver::{End, Evaluation, Simulation};
 use super::state::{INT_AW2, INT_AW4, INT_FT2, INT_OFF, INT_Z2, VZ_S, VZ_U, Z_S, Z_U};
 
 /// The air spring's outputs.
@@ -20,19 +20,28 @@ struct SpringOutputs {
     force: f64,
 }
 
-/// Computes every output at `sim`'s time (since the start) and state (from the cached end-of-substep evaluation
-/// when it is still valid) into `variables.outputs`.
+/// The instantaneous values the outputs are made of, from whichever evaluation has them.
+struct Instantaneous {
+    a_s: f64,
+    a_u: f64,
+    stroke: f64,
+    spring: SpringOutputs,
+    tyre: TyreForce,
+    q: f64,
+    dq: f64,
+    a_w: f64,
+    body_force: f64,
+}
+
+/// Computes every output at `sim`'s time (since the start) and state (from the cached
+/// end-of-substep evaluation when it is still valid: the inputs may have changed since) into
+/// `variables.outputs`.
 pub(super) fn update(
     cfg: &Config,
     sim: &Simulation,
     external: &ExternalInputs,
     variables: &mut Variables,
 ) -> Result<(), ModelError> {
-    let in_window = sim.time >= cfg.evaluation_start;
-    let discard = |e: AirSpringError| ModelError::Discard {
-        message: e.to_string(),
-        last_successful_time: sim.time,
-    };
     // The internal road is a function of time alone: the cached evaluation's road is the road
     // now; the inputs may have changed since.
     let excitation = match (&cfg.road, &sim.cache) {
@@ -41,44 +50,118 @@ pub(super) fn update(
         }
         _ => cfg.excitation_at(sim.time, external),
     };
-    let spring_law = &cfg.car.air_spring;
-    // The instant from the cached end of the last substep when it is still the model now; the
-    // spring's state from the exponential integrator's end data without evaluating the law
-    // again.
     let cached = sim
         .cache
         .as_ref()
         .filter(|c| c.time == sim.time && c.excitation == excitation);
-    let (now, spring) = match cached.map(|c| (c, c.point())) {
-        Some((c, Some(p))) => {
-            let now = c.now();
-            let spring = SpringOutputs {
-                volume: spring_law.volume(now.stroke),
-                pressure: p.spring.pressure,
-                stiffness: p.spring.stiffness,
-                force: p.spring.force + spring_law.static_force(),
-            };
-            (now, spring)
-        }
-        cached => {
-            let now = match cached {
-                Some((c, None)) => c.now(),
-                _ => cfg.rhs(excitation, &sim.y, in_window).map_err(discard)?.1,
-            };
-            let state = spring_law
-                .state_at(now.stroke, now.acc.pressure)
-                .map_err(discard)?;
-            let spring = SpringOutputs {
-                volume: state.volume,
-                pressure: state.pressure,
-                stiffness: state.stiffness,
-                force: state.force,
-            };
-            (now, spring)
+    let now = match cached {
+        Some(c) => instantaneous(cfg, sim, c)?,
+        None => {
+            let in_window = sim.time >= cfg.evaluation_start;
+            let now = cfg
+                .rhs(excitation, &sim.y, in_window)
+                .map_err(|e| discard(e, sim.time))?
+                .1;
+            from_instant(cfg, sim, &now)?
         }
     };
+    write(cfg, sim, &now, variables)
+}
+
+/// [`update`] right after a step: the cached evaluation at the step's end was made with the
+/// step's inputs, so it is the model now without comparing the inputs again.
+#[inline]
+pub(super) fn update_after_step(
+    cfg: &Config,
+    sim: &Simulation,
+    external: &ExternalInputs,
+    variables: &mut Variables,
+) -> Result<(), ModelError> {
+    match sim.cache.as_ref().filter(|c| c.time == sim.time) {
+        Some(c) => write(cfg, sim, &instantaneous(cfg, sim, c)?, variables),
+        None => update(cfg, sim, external, variables),
+    }
+}
+
+fn discard(e: AirSpringError, time: f64) -> ModelError {
+    ModelError::Discard {
+        message: e.to_string(),
+        last_successful_time: time,
+    }
+}
+
+/// The values of a cached evaluation: the exponential integrator's end data has the spring's
+/// state, so the law is not evaluated again.
+#[inline]
+fn instantaneous(
+    cfg: &Config,
+    sim: &Simulation,
+    c: &Evaluation,
+) -> Result<Instantaneous, ModelError> {
+    match &c.end {
+        End::Exponential { point: p, stroke } => {
+            let spring_law = &cfg.car.air_spring;
+            Ok(Instantaneous {
+                a_s: p.a_s,
+                a_u: p.a_u,
+                stroke: *stroke,
+                spring: SpringOutputs {
+                    volume: spring_law.volume(*stroke),
+                    pressure: p.spring.pressure,
+                    stiffness: p.spring.stiffness,
+                    force: p.spring.force + spring_law.static_force(),
+                },
+                tyre: p.tyre,
+                q: c.excitation.q,
+                dq: c.excitation.dq,
+                a_w: p.a_w,
+                body_force: p.body_force,
+            })
+        }
+        End::Rk4 { now, .. } => from_instant(cfg, sim, now),
+    }
+}
+
+/// The values of a right-hand-side evaluation, with the spring's state from the law.
+fn from_instant(
+    cfg: &Config,
+    sim: &Simulation,
+    now: &Instant,
+) -> Result<Instantaneous, ModelError> {
+    let state = cfg
+        .car
+        .air_spring
+        .state_at(now.stroke, now.acc.pressure)
+        .map_err(|e| discard(e, sim.time))?;
+    Ok(Instantaneous {
+        a_s: now.acc.a_s,
+        a_u: now.acc.a_u,
+        stroke: now.stroke,
+        spring: SpringOutputs {
+            volume: state.volume,
+            pressure: state.pressure,
+            stiffness: state.stiffness,
+            force: state.force,
+        },
+        tyre: now.acc.tyre,
+        q: now.excitation.q,
+        dq: now.excitation.dq,
+        a_w: now.a_w,
+        body_force: now.acc.body_force,
+    })
+}
+
+/// Every output from `now` and the statistics, in one `Outputs` literal.
+#[inline]
+fn write(
+    cfg: &Config,
+    sim: &Simulation,
+    now: &Instantaneous,
+    variables: &mut Variables,
+) -> Result<(), ModelError> {
     let y = &sim.y;
     let stroke = now.stroke;
+    let spring = &now.spring;
     let speed = match &cfg.road {
         RoadInput::Internal { speed, .. } => *speed,
         RoadInput::External => variables.parameters.v,
@@ -94,17 +177,17 @@ pub(super) fn update(
         z_u: y[Z_U],
         vz_s: y[VZ_S],
         vz_u: y[VZ_U],
-        a_s: now.acc.a_s,
-        a_u: now.acc.a_u,
+        a_s: now.a_s,
+        a_u: now.a_u,
         z_susp: stroke,
         V_e: spring.volume,
         p_e: spring.pressure,
         k_air: spring.stiffness,
         F_air: spring.force,
-        F_t: now.acc.tyre.dynamic,
-        contact: now.acc.tyre.contact,
-        q: now.excitation.q,
-        dq: now.excitation.dq,
+        F_t: now.tyre.dynamic,
+        contact: now.tyre.contact,
+        q: now.q,
+        dq: now.dq,
         x: speed * sim.time,
         a_w: now.a_w,
         a_wb,
@@ -118,7 +201,7 @@ pub(super) fn update(
         z_susp_rms: mean(y[INT_Z2]).sqrt(),
         liftOffFraction: mean(y[INT_OFF]),
         evaluationTime: t_w,
-        F_body: now.acc.body_force,
+        F_body: now.body_force,
     };
     // One sum without branches on the hot path; the names only when something overflowed.
     let o = &outputs;

@@ -89,10 +89,10 @@ pub(super) struct RoadCubic {
 }
 
 impl RoadCubic {
-    /// d/dt of `c` at the substep's start and end, for a substep of `h` s.
+    /// d/dt of `c` at the substep's start and end, for a substep of `1 / inv_h` s.
     #[inline]
-    pub fn rates(c: &[f64; 4], h: f64) -> (f64, f64) {
-        (c[1] / h, (c[1] + 2.0 * c[2] + 3.0 * c[3]) / h)
+    pub fn rates(c: &[f64; 4], inv_h: f64) -> (f64, f64) {
+        (c[1] * inv_h, (c[1] + 2.0 * c[2] + 3.0 * c[3]) * inv_h)
     }
 }
 
@@ -116,7 +116,7 @@ impl Config {
 
     /// The road, actuator force and (External) body motion at `t` s since the experiment's
     /// start.
-    #[inline]
+    #[inline(always)]
     pub fn excitation_at(&self, t: f64, inputs: &ExternalInputs) -> Excitation {
         let tau = t - inputs.t0;
         // Inputs are held over the communication step, or follow the derivatives the
@@ -194,14 +194,15 @@ impl Config {
         }
     }
 
-    /// The road over the substep from `t` to `t + h` with the samples `start` and `end` there:
-    /// the internal road as the cubic Hermite interpolant of (q, dq) at both ends (the road
-    /// itself between two grid nodes), the external road's Taylor polynomials exactly.
+    /// The road over the substep from `t` to `t + h` (`inv_h` = 1 / h) with the samples
+    /// `start` and `end` there: the internal road as the cubic Hermite interpolant of (q, dq)
+    /// at both ends (the road itself between two grid nodes), the external road's Taylor
+    /// polynomials exactly.
     #[inline]
     pub(super) fn road_cubic(
         &self,
         t: f64,
-        h: f64,
+        (h, inv_h): (f64, f64),
         start: RoadPoint,
         end: RoadPoint,
         external: &ExternalInputs,
@@ -217,7 +218,7 @@ impl Config {
                 ];
                 RoadCubic {
                     q,
-                    dq: [q[1] / h, 2.0 * q[2] / h, 3.0 * q[3] / h, 0.0],
+                    dq: [q[1] * inv_h, 2.0 * q[2] * inv_h, 3.0 * q[3] * inv_h, 0.0],
                 }
             }
             RoadInput::External => {

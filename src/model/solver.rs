@@ -65,15 +65,6 @@ impl Evaluation {
             End::Exponential { point, stroke } => point.instant(self.excitation, *stroke),
         }
     }
-
-    /// The exponential integrator's start data, if the last substep was one of its.
-    #[inline]
-    pub fn point(&self) -> Option<&Point> {
-        match &self.end {
-            End::Exponential { point, .. } => Some(point),
-            End::Rk4 { .. } => None,
-        }
-    }
 }
 
 /// What the exponential integrator needs at either end of a substep, from the state and the
@@ -223,7 +214,13 @@ fn exponential_substep(
     };
     let h = prop.substep;
     let tyre = &cfg.car.tyre;
-    let cubic = cfg.road_cubic(t, h, road0.road(), road1.road(), external);
+    let cubic = cfg.road_cubic(
+        t,
+        (h, prop.inv_substep),
+        road0.road(),
+        road1.road(),
+        external,
+    );
     let f_act_rate1 = cfg.f_act_rate(t + h, external);
     let contact = p.tyre.contact;
     let (mech, w) = if contact {
@@ -290,8 +287,8 @@ fn exponential_substep(
             );
             let (f0, f1) = (p.tyre.dynamic, p1.tyre.dynamic);
             let (df0, df1) = if contact {
-                let (q0, q1) = RoadCubic::rates(&cubic.q, h);
-                let (d0, d1) = RoadCubic::rates(&cubic.dq, h);
+                let (q0, q1) = RoadCubic::rates(&cubic.q, prop.inv_substep);
+                let (d0, d1) = RoadCubic::rates(&cubic.dq, prop.inv_substep);
                 (
                     tyre.k_t * (q0 - m0[3]) + tyre.c_t * (d0 - p.a_u),
                     tyre.k_t * (q1 - m1[3]) + tyre.c_t * (d1 - p1.a_u),

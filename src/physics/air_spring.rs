@@ -412,9 +412,20 @@ impl FastSpring {
         self.anchors.get(usize::try_from(index).ok()?)
     }
 
+    /// Outside the table: the gas law itself, the absolute pressure and p alpha / V at volume
+    /// `volume`. Out of line, so that the hot path keeps its registers.
+    #[cold]
+    #[inline(never)]
+    fn law(&self, volume: f64) -> (f64, f64) {
+        let s = &self.spring;
+        let pressure = s.static_absolute_pressure() * (s.v_0 / volume).powf(s.n);
+        (pressure, pressure * s.alpha / volume)
+    }
+
     /// The spring at stroke `z`: the numbers of [`AirSpring::dynamic_force`] and
-    /// [`AirSpring::stiffness_at`] to rounding, with the same domain errors.
-    #[inline]
+    /// [`AirSpring::stiffness_at`] to rounding, with the same domain errors. Inlined: it is
+    /// called twice per substep, and a call would make every live number a spill.
+    #[inline(always)]
     pub fn at(&self, z: f64) -> Result<SpringPoint, AirSpringError> {
         let s = &self.spring;
         let (volume, area) = (s.volume(z), s.a_0 - s.beta * z);
@@ -432,10 +443,7 @@ impl FastSpring {
                             k.pressure_scale * estrin(&self.series_next, u),
                         )
                     }
-                    None => {
-                        let pressure = s.static_absolute_pressure() * (s.v_0 / volume).powf(s.n);
-                        (pressure, pressure * s.alpha / volume)
-                    }
+                    None => self.law(volume),
                 };
                 let gauge = pressure - s.p_a;
                 Ok(SpringPoint {
