@@ -66,6 +66,14 @@ impl Model {
         push("mtvv.completed", Value::Integers(vec![completed as i64]));
         push("mtvv.current", Value::Reals(vec![current]));
         push("mtvv.maximum", Value::Reals(vec![maximum]));
+        if let Some(spring) = sim.end_spring() {
+            // The exponential integrator's spring at the end of the last substep (force N,
+            // absolute pressure Pa, stiffness N/m): the next substep starts from it.
+            push(
+                "sim.end_spring",
+                Value::Reals(vec![spring.force, spring.pressure, spring.stiffness]),
+            );
+        }
         fields
     }
 
@@ -247,6 +255,23 @@ impl Model {
                     "the saved state is outside the model's domain: {e}"
                 ))
             })?;
+        }
+        if let (Some(cfg), true) = (m.config.as_deref(), fields.0.contains_key("sim.end_spring")) {
+            let &[force, pressure, stiffness] = fields.reals("sim.end_spring", 3)? else {
+                return Err(FormatError::WrongShape("sim.end_spring".into()));
+            };
+            let external = m.external_inputs(m.sim.time);
+            m.sim
+                .restore_end_spring(
+                    cfg,
+                    &external,
+                    crate::physics::SpringPoint {
+                        force,
+                        pressure,
+                        stiffness,
+                    },
+                )
+                .map_err(FormatError::Invalid)?;
         }
         Ok(m)
     }

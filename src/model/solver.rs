@@ -117,20 +117,35 @@ fn mechanics_point(
     prop: &Propagator,
     excitation: &Excitation,
     f_act_rate: f64,
-    [z_s, vz_s, z_u, vz_u]: [f64; 4],
+    m: [f64; 4],
 ) -> Result<Point, AirSpringError> {
+    let spring = prop.spring.at(m[0] - m[2])?;
+    Ok(mechanics_point_with(
+        cfg, prop, excitation, f_act_rate, m, spring,
+    ))
+}
+
+/// [`mechanics_point`] with the spring at the stroke given.
+#[inline(always)]
+fn mechanics_point_with(
+    cfg: &Config,
+    prop: &Propagator,
+    excitation: &Excitation,
+    f_act_rate: f64,
+    [z_s, vz_s, z_u, vz_u]: [f64; 4],
+    spring: SpringPoint,
+) -> Point {
     let road = excitation.road();
     let car = &cfg.car;
     let z = z_s - z_u;
     let z_rate = vz_s - vz_u;
-    let spring = prop.spring.at(z)?;
     let damper_force = car.c * z_rate;
     let tyre = car.tyre.force(road.q - z_u, road.dq - vz_u);
     // As `QuarterCar::accelerations`: a zero actuator leaves the damper term bit for bit.
     let suspension = spring.force - (damper_force - excitation.f_act);
     let a_s = suspension * prop.inv_m_s;
     let a_u = (tyre.dynamic - suspension) * prop.inv_m_u;
-    Ok(Point {
+    Point {
         spring,
         f_act_rate,
         remainder: spring.force + prop.k_air0 * z + excitation.f_act,
@@ -143,7 +158,7 @@ fn mechanics_point(
         body_force: suspension,
         a_w: 0.0,
         a_w_rate: 0.0,
-    })
+    }
 }
 
 /// The filter's output and its rate at the point.
@@ -239,6 +254,8 @@ fn exponential_substep(
         &mech.free,
         &[m0[0], m0[1], m0[2], m0[3], w[0], w[1], w[2], w[3]],
     );
+    // The spring at the predicted end and its slopes, when there is a remainder to correct.
+    let mut predicted_spring = None;
     if prop.nonlinear
         || p.remainder != 0.0
         || p.remainder_rate != 0.0
@@ -250,7 +267,7 @@ fn exponential_substep(
         let (rho0, hrho0) = (p.remainder, h * p.remainder_rate);
         let predicted = add(m1, combine(&mech.predict, &[rho0, hrho0]));
         let z = predicted[0] - predicted[2];
-        let spring = prop.spring.at(z).map_err(discard)?;
+        let (spring, slopes) = prop.spring.at_with_slopes(z).map_err(discard)?;
         let rho1 = spring.force + prop.k_air0 * z + road1.f_act;
         let hrho1 =
             h * ((prop.k_air0 - spring.stiffness) * (predicted[1] - predicted[3]) + f_act_rate1);
@@ -258,8 +275,17 @@ fn exponential_substep(
             predicted,
             combine(&mech.correct, &[rho1 - (rho0 + hrho0), hrho1 - hrho0]),
         );
+        predicted_spring = Some((spring, slopes, z));
     }
-    let mut p1 = mechanics_point(cfg, prop, road1, f_act_rate1, m1).map_err(discard)?;
+    // The end's spring: the corrector moved the stroke by ~1e-11 m, so the predicted end's
+    // spring carried there to first order is the law to rounding (`FastSpring::moved`).
+    let z1 = m1[0] - m1[2];
+    let spring1 = match &predicted_spring {
+        Some((spring, slopes, z)) => prop.spring.moved(spring, slopes, *z, z1),
+        None => prop.spring.at(z1),
+    }
+    .map_err(discard)?;
+    let mut p1 = mechanics_point_with(cfg, prop, road1, f_act_rate1, m1, spring1);
     if p1.tyre.contact != contact {
         return Ok(None);
     }
@@ -339,6 +365,67 @@ fn add<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
 }
 
 impl Simulation {
+    /// The spring at the end of the last substep when the exponential integrator took it:
+    /// carried from the corrector's prediction (`FastSpring::moved`), so equal to the law only
+    /// to rounding, and an FMU state keeps it to continue bit for bit.
+    pub fn end_spring(&self) -> Option<SpringPoint> {
+        match &self.cache {
+            Some(Evaluation {
+                time,
+                end: End::Exponential { point, .. },
+                ..
+            }) if *time == self.time => Some(point.spring),
+            _ => None,
+        }
+    }
+
+    /// Restores [`Simulation::end_spring`] from an FMU state: the cached end of the last
+    /// substep with that spring, so the next substep starts from the numbers the saved model
+    /// had. Refused unless it is the law at the state's stroke to 1e-9 (relative): a state
+    /// cannot carry another spring.
+    pub fn restore_end_spring(
+        &mut self,
+        cfg: &Config,
+        external: &ExternalInputs,
+        spring: SpringPoint,
+    ) -> Result<(), String> {
+        let Some(prop) = &cfg.propagator else {
+            return Ok(());
+        };
+        let t = self.time;
+        let stroke = self.y[Z_S] - self.y[Z_U];
+        let law = prop.spring.at(stroke).map_err(|e| e.to_string())?;
+        let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-9 * scale;
+        let force_scale = cfg.car.air_spring.static_force().abs() + law.force.abs();
+        if !(close(spring.force, law.force, force_scale)
+            && close(spring.pressure, law.pressure, law.pressure)
+            && close(spring.stiffness, law.stiffness, law.stiffness.abs()))
+        {
+            return Err(format!(
+                "sim.end_spring = {spring:?} is not the air spring at the saved stroke \
+                 z_susp = {stroke} m ({law:?})"
+            ));
+        }
+        let excitation = cfg.excitation_at(t, external);
+        let f_act_rate = cfg.f_act_rate(t, external);
+        let mechanics = mechanics_point_with(
+            cfg,
+            prop,
+            &excitation,
+            f_act_rate,
+            mechanical(&self.y),
+            spring,
+        );
+        let point = with_filter(prop, mechanics, &filter_state(&self.y));
+        self.cache = Some(Evaluation {
+            time: t,
+            in_window: t >= cfg.evaluation_start - (1e-6 * cfg.substep),
+            excitation,
+            end: End::Exponential { point, stroke },
+        });
+        Ok(())
+    }
+
     /// At `time` in state `y`, before any evaluation window.
     pub fn at_rest(time: f64, y: State) -> Self {
         Simulation {

@@ -459,6 +459,45 @@ mod snapshots {
         assert_eq!(a.variables, b.variables);
     }
 
+    /// The uninterrupted model and the one restored from its state give the same numbers: the
+    /// state carries the exponential integrator's end spring (`sim.end_spring`), which the
+    /// corrector carried to the end to first order and so equals the law only to rounding.
+    #[test]
+    fn a_restored_state_continues_as_the_saved_model() {
+        let mut m = Model::new();
+        m.variables.parameters.roadHarmonics = 200;
+        m.setup_experiment(0.0, Some(2.0));
+        m.initialize().unwrap();
+        run_checked(&mut m, 0.3, 0.01).unwrap();
+        let f = Fields(m.state_fields().into_iter().collect());
+        assert!(f.0.contains_key("sim.end_spring"));
+        let mut restored = Model::from_state_fields(&f).unwrap();
+        run_checked(&mut m, 0.2, 0.01).unwrap();
+        run_checked(&mut restored, 0.2, 0.01).unwrap();
+        assert_eq!(m.variables, restored.variables);
+        // A state without the field (written before it existed) restores too, from the law.
+        let mut old = Fields(f.0.clone());
+        old.0.remove("sim.end_spring");
+        assert!(Model::from_state_fields(&old).is_ok());
+    }
+
+    #[test]
+    fn an_end_spring_that_is_not_the_law_at_the_stroke_is_refused() {
+        let Some(Value::Reals(spring)) = saved().0.get("sim.end_spring").cloned() else {
+            panic!("no sim.end_spring");
+        };
+        for (i, factor) in [(0, 1.0 + 1e-6), (1, 1.0 - 1e-6), (2, 1.1)] {
+            let mut wrong = spring.clone();
+            wrong[i] *= factor;
+            let e = edited("sim.end_spring", Value::Reals(wrong));
+            assert!(e.contains("sim.end_spring"), "{e}");
+        }
+        let e = edited("sim.end_spring", Value::Reals(vec![f64::NAN, 0.0, 0.0]));
+        assert!(e.contains("sim.end_spring"), "{e}");
+        let e = edited("sim.end_spring", Value::Reals(vec![1.0]));
+        assert!(e.contains("sim.end_spring"), "{e}");
+    }
+
     #[test]
     fn every_decoded_field_is_validated() {
         let mut y = vec![0.0; STATES];

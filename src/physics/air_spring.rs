@@ -292,6 +292,21 @@ pub struct SpringPoint {
     pub stiffness: f64,
 }
 
+/// The first derivatives of a [`SpringPoint`] along the stroke (the force's is -stiffness).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpringSlopes {
+    /// dp_e/dz = -n p alpha / V, Pa/m.
+    pub pressure: f64,
+    /// dk_air/dz (eq. 7 differentiated), N/m2.
+    pub stiffness: f64,
+}
+
+/// How far [`FastSpring::moved`] may carry a point, as a fraction r of the bag's compression
+/// travel V_0 / alpha: the second-order term it leaves out is about n (n + 1) r^2 / 2 of the
+/// static force (k'' z^2 / 2 with k' = n (n + 1) A p (alpha / V)^2), below 2e-16 here. The
+/// exponential integrator's corrector moves the end of a substep by ~1e-11 m (r ~ 3e-11).
+const MOVE_REACH: f64 = 1e-8;
+
 /// Largest |u| = alpha |z - z_k| / V_k of the series below: half an anchor spacing over the
 /// smallest tabulated volume (V_0 / 2).
 const GAS_SERIES_REACH: f64 = 0.002;
@@ -337,6 +352,8 @@ pub struct FastSpring {
     series_next: [f64; GAS_SERIES_DEGREE + 1],
     design_stiffness: f64,
     static_force: f64,
+    /// [`MOVE_REACH`] of the travel V_0 / alpha, m.
+    move_reach: f64,
 }
 
 /// The binomial coefficients binom(-m, k), k = 0..=GAS_SERIES_DEGREE.
@@ -395,6 +412,7 @@ impl FastSpring {
             series_next: binomial_series(spring.n + 1.0),
             design_stiffness: spring.design_height_stiffness(),
             static_force: spring.static_force(),
+            move_reach: MOVE_REACH * travel.min(f64::MAX),
         }
     }
 
@@ -416,10 +434,11 @@ impl FastSpring {
     /// `volume`. Out of line, so that the hot path keeps its registers.
     #[cold]
     #[inline(never)]
-    fn law(&self, volume: f64) -> (f64, f64) {
+    fn law(&self, volume: f64) -> (f64, f64, f64) {
         let s = &self.spring;
         let pressure = s.static_absolute_pressure() * (s.v_0 / volume).powf(s.n);
-        (pressure, pressure * s.alpha / volume)
+        let inv_volume = s.alpha / volume;
+        (pressure, pressure * inv_volume, inv_volume)
     }
 
     /// The spring at stroke `z`: the numbers of [`AirSpring::dynamic_force`] and
@@ -427,6 +446,12 @@ impl FastSpring {
     /// called twice per substep, and a call would make every live number a spill.
     #[inline(always)]
     pub fn at(&self, z: f64) -> Result<SpringPoint, AirSpringError> {
+        self.at_with_slopes(z).map(|(point, _)| point)
+    }
+
+    /// [`FastSpring::at`] and the point's slopes along the stroke, for [`FastSpring::moved`].
+    #[inline(always)]
+    pub fn at_with_slopes(&self, z: f64) -> Result<(SpringPoint, SpringSlopes), AirSpringError> {
         let s = &self.spring;
         let (volume, area) = (s.volume(z), s.a_0 - s.beta * z);
         // Both positive and finite (NaN fails), in two comparisons.
@@ -435,35 +460,81 @@ impl FastSpring {
         }
         match s.kind {
             AirSpringKind::Nonlinear => {
-                let (pressure, pressure_scale) = match self.anchor(z) {
+                // p, Q = p alpha / V, and alpha / V (to 2e-9 relative from the series
+                // 1 - u; it enters only the stiffness's slope).
+                let (pressure, pressure_scale, inv_volume) = match self.anchor(z) {
                     Some(k) => {
                         let u = (z - k.z) * k.scale;
                         (
                             k.pressure * estrin(&self.series, u),
                             k.pressure_scale * estrin(&self.series_next, u),
+                            k.scale - k.scale * u,
                         )
                     }
                     None => self.law(volume),
                 };
                 let gauge = pressure - s.p_a;
-                Ok(SpringPoint {
+                let point = SpringPoint {
                     force: gauge * area - self.static_force,
                     pressure,
                     stiffness: s.n * area * pressure_scale + gauge * s.beta,
-                })
+                };
+                // Eq. 7 differentiated: dk/dz = -2 n beta Q - n (n + 1) A Q alpha / V.
+                let slopes = SpringSlopes {
+                    pressure: -s.n * pressure_scale,
+                    stiffness: -s.n
+                        * pressure_scale
+                        * (2.0 * s.beta + (s.n + 1.0) * area * inv_volume),
+                };
+                Ok((point, slopes))
             }
             AirSpringKind::Linear => {
                 let pressure = s.static_absolute_pressure() * (1.0 - s.n * s.alpha * z / s.v_0);
                 if pressure <= 0.0 {
                     return Err(self.domain_error(z));
                 }
-                Ok(SpringPoint {
+                let point = SpringPoint {
                     force: -self.design_stiffness * z,
                     pressure,
                     stiffness: self.design_stiffness,
-                })
+                };
+                let slopes = SpringSlopes {
+                    pressure: -s.static_absolute_pressure() * s.n * s.alpha / s.v_0,
+                    stiffness: 0.0,
+                };
+                Ok((point, slopes))
             }
         }
+    }
+
+    /// The spring at stroke `to`, from `point` and `slopes` at stroke `from` to first order
+    /// when `to` is within [`MOVE_REACH`] of the travel from `from` (the force exactly along
+    /// its slope -stiffness), else evaluated afresh; with the domain checks of
+    /// [`FastSpring::at`] at `to` either way. The exponential integrator's corrector moves the
+    /// end of a substep by ~1e-11 m, so its end needs no second evaluation of the law.
+    #[inline(always)]
+    pub fn moved(
+        &self,
+        point: &SpringPoint,
+        slopes: &SpringSlopes,
+        from: f64,
+        to: f64,
+    ) -> Result<SpringPoint, AirSpringError> {
+        let s = &self.spring;
+        let dz = to - from;
+        let (volume, area) = (s.volume(to), s.a_0 - s.beta * to);
+        if !(dz.abs() <= self.move_reach
+            && volume.min(area) > 0.0
+            && volume.max(area) < f64::INFINITY
+            && point.pressure + slopes.pressure * dz > 0.0)
+        {
+            return self.at(to);
+        }
+        Ok(SpringPoint {
+            force: point.force - point.stiffness * dz,
+            pressure: point.pressure + slopes.pressure * dz,
+            stiffness: point.stiffness + slopes.stiffness * dz,
+        })
     }
 
     #[cold]
@@ -494,6 +565,69 @@ mod tests {
             alpha: 0.0906,
             beta,
             n: 1.4,
+        }
+    }
+
+    /// A point carried by `moved` over the corrector's reach is the law there: force and
+    /// pressure to rounding, the stiffness to 1e-12; and the slopes are the law's derivatives
+    /// (central differences).
+    #[test]
+    fn a_moved_spring_is_the_law_at_its_new_stroke() {
+        for kind in [AirSpringKind::Nonlinear, AirSpringKind::Linear] {
+            for beta in [0.0, 0.02] {
+                let s = paper_spring(kind, beta);
+                let fast = FastSpring::new(&s);
+                let travel = s.v_0 / s.alpha;
+                for i in 0..2_001 {
+                    let z = -0.45 * travel + 1.5 * travel * i as f64 / 2_000.0;
+                    let dz = 1e-4 * travel;
+                    // The linear law's pressure vanishes at n alpha z = V_0.
+                    let (Ok((point, slopes)), Ok(_), Ok(down)) = (
+                        fast.at_with_slopes(z),
+                        fast.at(z + 2.0 * dz),
+                        fast.at(z - dz),
+                    ) else {
+                        assert_eq!(kind, AirSpringKind::Linear);
+                        continue;
+                    };
+                    let up = fast.at(z + dz).unwrap();
+                    let dp = (up.pressure - down.pressure) / (2.0 * dz);
+                    let dk = (up.stiffness - down.stiffness) / (2.0 * dz);
+                    assert!((slopes.pressure - dp).abs() <= 1e-5 * dp.abs(), "{z}: {dp}");
+                    assert!(
+                        (slopes.stiffness - dk).abs() <= 1e-5 * dk.abs().max(1.0),
+                        "{z}: {slopes:?} {dk}"
+                    );
+                    for step in [1e-11, -3e-10, 0.9e-8 * travel] {
+                        let moved = fast.moved(&point, &slopes, z, z + step).unwrap();
+                        let law = fast.at(z + step).unwrap();
+                        let total = s.static_force().abs() + law.force.abs();
+                        assert!(
+                            (moved.force - law.force).abs() <= 2e-14 * total,
+                            "{z} {step}: {moved:?} {law:?}"
+                        );
+                        assert!(
+                            // The linear law's own rounding is relative to p_abs0.
+                            (moved.pressure - law.pressure).abs()
+                                <= 2e-14 * law.pressure.max(s.static_absolute_pressure()),
+                            "{z} {step}: {moved:?} {law:?}"
+                        );
+                        assert!(
+                            (moved.stiffness - law.stiffness).abs() <= 1e-12 * law.stiffness,
+                            "{z} {step}: {moved:?} {law:?}"
+                        );
+                    }
+                    // Beyond the reach, the law itself.
+                    let far = z + 2e-8 * travel;
+                    assert_eq!(fast.moved(&point, &slopes, z, far), fast.at(far));
+                }
+                // Into a collapsed bag: the law's error, not a number.
+                let (point, slopes) = fast.at_with_slopes(-0.45 * travel).unwrap();
+                assert!(
+                    fast.moved(&point, &slopes, -0.45 * travel, -2.0 * travel)
+                        .is_err()
+                );
+            }
         }
     }
 

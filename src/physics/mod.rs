@@ -12,7 +12,7 @@ pub mod tyre;
 
 pub use air_spring::{
     AirSpring, AirSpringError, AirSpringKind, AirSpringSlopes, AirSpringState, FastSpring,
-    SpringPoint,
+    SpringPoint, SpringSlopes,
 };
 pub use quarter_car::{
     AccelerationDerivatives, Accelerations, MechanicalState, QuarterCar, RoadPoint,
