@@ -149,6 +149,62 @@ impl Config {
         }
     }
 
+    /// [`Config::excitation_at`] for the exponential integrator's fast lane (bodySource =
+    /// Internal), specialised at compile time: `EXTERNAL_ROAD` whether the road is the input
+    /// q_in, dq_in (else the internal road), `ACTUATED` whether F_act or its derivatives are
+    /// non-zero (else F_act is 0). The same numbers as `excitation_at` for such a
+    /// configuration, without the other cases' code (whose loop invariants the compiler would
+    /// otherwise hoist, and spill, on every call).
+    #[inline(always)]
+    pub(super) fn lane_excitation<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
+        &self,
+        t: f64,
+        inputs: &ExternalInputs,
+    ) -> Excitation {
+        let tau = t - inputs.t0;
+        let (q, dq) = match &self.road {
+            RoadInput::Internal {
+                profile,
+                speed,
+                start,
+            } if !EXTERNAL_ROAD => {
+                let (q, slope) = profile.sample(start + speed * t);
+                (q, speed * slope)
+            }
+            _ => (poly(&inputs.q, tau), poly(&inputs.dq, tau)),
+        };
+        Excitation {
+            q,
+            dq,
+            f_act: self.lane_f_act::<ACTUATED>(t, inputs),
+            body: BodyMotion::default(),
+        }
+    }
+
+    /// F_act at `t` for the fast lane (see [`Config::lane_excitation`]).
+    #[inline(always)]
+    pub(super) fn lane_f_act<const ACTUATED: bool>(&self, t: f64, inputs: &ExternalInputs) -> f64 {
+        if ACTUATED {
+            poly(&inputs.f_act, t - inputs.t0)
+        } else {
+            0.0
+        }
+    }
+
+    /// [`Config::f_act_rate`] for the fast lane (see [`Config::lane_excitation`]).
+    #[inline(always)]
+    pub(super) fn lane_f_act_rate<const ACTUATED: bool>(
+        &self,
+        t: f64,
+        inputs: &ExternalInputs,
+    ) -> f64 {
+        if ACTUATED {
+            self.f_act_rate(t, inputs)
+        } else {
+            0.0
+        }
+    }
+
     /// [`Config::excitation_at`] with the road already known (the internal road's sample at
     /// `t` from the end of the last substep).
     #[inline]
@@ -198,8 +254,8 @@ impl Config {
     /// `start` and `end` there: the internal road as the cubic Hermite interpolant of (q, dq)
     /// at both ends (the road itself between two grid nodes), the external road's Taylor
     /// polynomials exactly.
-    #[inline]
-    pub(super) fn road_cubic(
+    #[inline(always)]
+    pub(super) fn road_cubic<const EXTERNAL_ROAD: bool>(
         &self,
         t: f64,
         (h, inv_h): (f64, f64),
@@ -208,7 +264,7 @@ impl Config {
         external: &ExternalInputs,
     ) -> RoadCubic {
         match &self.road {
-            RoadInput::Internal { .. } => {
+            RoadInput::Internal { .. } if !EXTERNAL_ROAD => {
                 let (q0, q1, r0, r1) = (start.q, end.q, h * start.dq, h * end.dq);
                 let q = [
                     q0,
@@ -221,7 +277,7 @@ impl Config {
                     dq: [q[1] * inv_h, 2.0 * q[2] * inv_h, 3.0 * q[3] * inv_h, 0.0],
                 }
             }
-            RoadInput::External => {
+            _ => {
                 let tau = t - external.t0;
                 let taylor = |value: f64, c: &[f64; 3]| {
                     [value, h * (c[1] + tau * c[2]), 0.5 * h * h * c[2], 0.0]

@@ -212,7 +212,7 @@ fn corrected_trapezoid(h: f64, f0: f64, df0: f64, f1: f64, df1: f64) -> f64 {
 /// untouched too. Everything is computed into locals and written once at the end.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn exponential_substep(
+fn exponential_substep<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
     cfg: &Config,
     prop: &Propagator,
     t: f64,
@@ -229,14 +229,14 @@ fn exponential_substep(
     };
     let h = prop.substep;
     let tyre = &cfg.car.tyre;
-    let cubic = cfg.road_cubic(
+    let cubic = cfg.road_cubic::<EXTERNAL_ROAD>(
         t,
         (h, prop.inv_substep),
         road0.road(),
         road1.road(),
         external,
     );
-    let f_act_rate1 = cfg.f_act_rate(t + h, external);
+    let f_act_rate1 = cfg.lane_f_act_rate::<ACTUATED>(t + h, external);
     let contact = p.tyre.contact;
     let (mech, w) = if contact {
         (
@@ -356,6 +356,16 @@ fn exponential_substep(
     }
     *p = p1;
     Ok(Some(gain[0]))
+}
+
+/// The fast lane's kind for this configuration and these inputs: (the road is an input, F_act
+/// or its derivatives are non-zero).
+#[inline(always)]
+fn lane_kind(cfg: &Config, external: &ExternalInputs) -> (bool, bool) {
+    (
+        matches!(cfg.road, RoadInput::External),
+        external.f_act != [0.0; 3],
+    )
 }
 
 /// `a + b`, element by element.
@@ -535,7 +545,13 @@ impl Simulation {
                     _ => point_at(cfg, prop, &road_start, f_act_rate, &y0).map_err(discard)?,
                 };
                 let (mut y1, mut p1) = (y0, p0);
-                if let Some(energy) = exponential_substep(
+                let substep = match lane_kind(cfg, external) {
+                    (false, false) => exponential_substep::<false, false>,
+                    (false, true) => exponential_substep::<false, true>,
+                    (true, false) => exponential_substep::<true, false>,
+                    (true, true) => exponential_substep::<true, true>,
+                };
+                if let Some(energy) = substep(
                     cfg,
                     prop,
                     t,
@@ -657,19 +673,6 @@ impl Simulation {
         Ok(substeps)
     }
 
-    /// The start of a substep at `t` (the FMU's time): the road there (the internal road from
-    /// the end of the last substep, a function of time alone) and the inputs, which may have
-    /// changed at the communication point.
-    #[inline]
-    fn start_excitation(&self, cfg: &Config, t: f64, external: &ExternalInputs) -> Excitation {
-        match (&cfg.road, &self.cache) {
-            (RoadInput::Internal { .. }, Some(c)) if c.time == t => {
-                cfg.excitation_on(t, external, c.excitation.road())
-            }
-            _ => cfg.excitation_at(t, external),
-        }
-    }
-
     /// The fast lane: regular substeps of the exponential integrator one after another, the
     /// start of each the end of the last, for as long as nothing needs the general loop of
     /// [`Simulation::advance`]. Stops before a substep that is cut short (by the communication
@@ -686,13 +689,44 @@ impl Simulation {
         eps: f64,
         snap: f64,
     ) -> Result<usize, ModelError> {
+        let args = (cfg, prop, t_end, external, eps, snap);
+        match lane_kind(cfg, external) {
+            (false, false) => self.regular_run_as::<false, false>(args),
+            (false, true) => self.regular_run_as::<false, true>(args),
+            (true, false) => self.regular_run_as::<true, false>(args),
+            (true, true) => self.regular_run_as::<true, true>(args),
+        }
+    }
+
+    /// [`Simulation::regular_run`] for one kind of road and actuator (see
+    /// [`Config::lane_excitation`]).
+    #[inline(never)]
+    fn regular_run_as<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
+        &mut self,
+        (cfg, prop, t_end, external, eps, snap): (
+            &Config,
+            &Propagator,
+            f64,
+            &ExternalInputs,
+            f64,
+            f64,
+        ),
+    ) -> Result<usize, ModelError> {
         let h = prop.substep;
         let t = self.time;
         if t_end - t < h - eps {
             return Ok(0);
         }
-        let road0 = self.start_excitation(cfg, t, external);
-        let f_act_rate = cfg.f_act_rate(t, external);
+        // The start: the internal road is a function of time alone, so the end of the last
+        // substep gives it; the inputs may have changed at the communication point.
+        let road0 = match (&self.cache, EXTERNAL_ROAD) {
+            (Some(c), false) if c.time == t => Excitation {
+                f_act: cfg.lane_f_act::<ACTUATED>(t, external),
+                ..c.excitation
+            },
+            _ => cfg.lane_excitation::<EXTERNAL_ROAD, ACTUATED>(t, external),
+        };
+        let f_act_rate = cfg.lane_f_act_rate::<ACTUATED>(t, external);
         let cached = matches!(&self.cache, Some(Evaluation {
                 time,
                 excitation,
@@ -751,8 +785,8 @@ impl Simulation {
             if hits_boundary && boundary < t_next - snap {
                 break;
             }
-            let road1 = cfg.excitation_at(t_next, external);
-            let Some(energy) = exponential_substep(
+            let road1 = cfg.lane_excitation::<EXTERNAL_ROAD, ACTUATED>(t_next, external);
+            let Some(energy) = exponential_substep::<EXTERNAL_ROAD, ACTUATED>(
                 cfg,
                 prop,
                 t,
