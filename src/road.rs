@@ -53,6 +53,9 @@ use rustfft::{FftPlannerScalar, num_complex::Complex};
 
 /// Reference spatial frequency of ISO 8608, cycles/m.
 pub const N0: f64 = 0.1;
+/// Positions (in cells) below this are exact integers plus a fraction: wrapped by the index.
+const POSITION_EXACT: f64 = 4_503_599_627_370_496.0;
+
 /// Grid nodes per shortest wavelength 1/n_max.
 pub const NODES_PER_SHORTEST_WAVELENGTH: f64 = 8.0;
 /// Smallest FFT size (keeps very short roads well resolved).
@@ -253,16 +256,21 @@ impl RoadProfile {
     /// Elevation q (m) and slope dq/dx at distance `x` (periodic with `length()`).
     #[inline]
     pub fn sample(&self, x: f64) -> (f64, f64) {
-        // The drive normally stays inside one period: no modulo needed.
-        let x = if (0.0..self.length).contains(&x) {
-            x
-        } else {
-            x.rem_euclid(self.length)
-        };
         let position = x * self.inv_dx;
-        // position >= 0, so truncation is floor (and much cheaper without SSE4.1's roundsd).
-        let cell = (position as usize).min(self.nodes.len() - 2);
-        let t = position - cell as f64;
+        // The grid repeats every `cells` cells. A drive past the period wraps by the cell's
+        // index, an integer remainder, not by `fmod` of the distance (glibc's exact
+        // remainder, about 12 ns per sample on this machine); the fraction within the cell is
+        // the one of the unwrapped position.
+        let cells = self.nodes.len() - 1;
+        let (cell, t) = if (0.0..POSITION_EXACT).contains(&position) {
+            // position >= 0, so truncation is floor (and much cheaper without SSE4.1's roundsd).
+            let whole = position as u64;
+            let t = position - whole as f64;
+            let whole = whole as usize;
+            (if whole < cells { whole } else { whole % cells }, t)
+        } else {
+            self.far_cell(x)
+        };
         let (a, b) = match self.nodes.get(cell..cell + 2) {
             Some([a, b]) => (*a, *b),
             _ => return (0.0, 0.0), // unreachable: cell + 1 < nodes.len()
@@ -284,6 +292,16 @@ impl RoadProfile {
             + (3.0 * t2 - 4.0 * t + 1.0) * m0
             + (3.0 * t2 - 2.0 * t) * m1;
         (q, dq_dt * self.inv_dx)
+    }
+
+    /// The cell and the fraction within it of a distance before the start or beyond 2^52 cells
+    /// (or not finite): wrapped by the exact remainder of the distance.
+    #[cold]
+    #[inline(never)]
+    fn far_cell(&self, x: f64) -> (usize, f64) {
+        let position = x.rem_euclid(self.length) * self.inv_dx;
+        let cell = (position as usize).min(self.nodes.len() - 2);
+        (cell, position - cell as f64)
     }
 
     /// Elevation at the grid nodes (for tests).
@@ -407,6 +425,39 @@ mod tests {
                 "x={x}: {dq} vs {dq_ref}"
             );
         }
+    }
+
+    /// Past its period the road repeats: the wrap by the cell's index gives the road at the
+    /// distance within the period, to the rounding of the unwrapped position; before the start
+    /// and far beyond (the exact remainder) too.
+    #[test]
+    fn the_road_repeats_past_its_period() {
+        let road = RoadProfile::generate(&spec(3, 7)).unwrap();
+        let length = road.length();
+        for i in 0..2_000 {
+            let x = length * i as f64 / 2_000.0 + 0.0123;
+            let (q, slope) = road.sample(x);
+            for periods in [1.0, 2.0, 7.0, 50.0] {
+                let (qw, sw) = road.sample(x + periods * length);
+                // The unwrapped position is resolved to about an ulp of 50 periods (1e-10 m).
+                assert!(
+                    (qw - q).abs() <= 1e-9 * (1.0 + q.abs()),
+                    "{x} {periods}: {qw} {q}"
+                );
+                assert!(
+                    (sw - slope).abs() <= 1e-6 * (1.0 + slope.abs()),
+                    "{x} {periods}"
+                );
+            }
+            let (qn, _) = road.sample(x - 3.0 * length);
+            assert!((qn - q).abs() <= 1e-9 * (1.0 + q.abs()), "{x}: {qn} {q}");
+        }
+        // Exactly one period on: the start of the road.
+        assert_eq!(road.sample(length), road.sample(0.0));
+        let (q, slope) = road.sample(1e30);
+        assert!(q.is_finite() && slope.is_finite());
+        // Not a distance: no panic (the solver refuses non-finite states before sampling).
+        let _ = (road.sample(f64::INFINITY), road.sample(f64::NAN));
     }
 
     #[test]

@@ -17,7 +17,7 @@ use crate::comfort::{MTVV_BIN, RunningRms, WK_STATES};
 use crate::physics::{Accelerations, AirSpringError, SpringPoint, TyreForce};
 
 use super::ModelError;
-use super::config::{Config, RoadInput, ulp};
+use super::config::{BOUNDARY_SNAP_FRACTION, Config, RoadInput, ulp};
 use super::exponential::{FilterVector, Propagator, combine};
 use super::rhs::{Excitation, ExternalInputs, Instant, RoadCubic};
 use super::state::{INT_AW2, INT_AW4, INT_FT2, INT_OFF, INT_Z2, State, VZ_S, VZ_U, WK, Z_S, Z_U};
@@ -429,7 +429,7 @@ impl Simulation {
         let point = with_filter(prop, mechanics, &filter_state(&self.y));
         self.cache = Some(Evaluation {
             time: t,
-            in_window: t >= cfg.evaluation_start - (1e-6 * cfg.substep),
+            in_window: t >= cfg.evaluation_start - BOUNDARY_SNAP_FRACTION * cfg.substep,
             excitation,
             end: End::Exponential { point, stroke },
         });
@@ -460,10 +460,8 @@ impl Simulation {
         // Absolute, tied to the substep; never below what a double resolves at t_end.
         let eps = (1e-9 * cfg.substep).max(8.0 * ulp(t_end));
         // How far a boundary of the window or of an MTVV bin may move to the end of a substep
-        // instead of cutting a sliver off it: a millionth of the substep (1 ns at 1 ms, a
-        // bin 1e-7 of its length off), wide enough for an importer whose clock has drifted
-        // from the exact multiples of its step by rounding (t += h).
-        let snap = eps.max(1e-6 * cfg.substep);
+        // instead of cutting a sliver off it (see `BOUNDARY_SNAP_FRACTION`).
+        let snap = eps.max(BOUNDARY_SNAP_FRACTION * cfg.substep);
         let mut substeps = 0;
         // Regular substeps first: most calls are nothing else.
         let lane = cfg
