@@ -80,14 +80,16 @@ pub const MAX_SUBSTEPS_PER_CALL: f64 = 1e7;
 /// the clock (a double at the experiment's times) must resolve a quarter of that.
 pub const COMMUNICATION_TOLERANCE_FRACTION: f64 = 1e-2;
 /// How far, as a fraction of the substep, a boundary of the evaluation window or of an MTVV bin
-/// may move to the end of a substep instead of cutting a sliver off it (1 us at 1 ms). An
-/// importer that steps with `t += h` drifts from the exact multiples of its step by rounding:
-/// 5e-9 s after 500,000 steps of 1 ms, 1.5e-7 s after 3 million. With a tighter snap every bin
-/// boundary then cut two short RK4 substeps out of each 10 ms (issue 15: doStep 40 % slower
-/// after 500 s). A bin moved by 1 us is 1e-4 of its length, the 1 s MTVV window 1e-6 (MTVV's
-/// own resolution is the 10 ms bin); the window's start moved by 1 us changes a_wb by 1 us over
-/// the window's length.
-pub const BOUNDARY_SNAP_FRACTION: f64 = 1e-3;
+/// may move to the end of a substep instead of cutting a sliver off it: the communication-point
+/// tolerance (10 us at 1 ms), the slack the FMU already gives the importer's clock. An importer
+/// that steps with `t += h` drifts from the exact multiples of its step by rounding: 5e-9 s
+/// after 500,000 steps of 1 ms, 1.5e-7 s after 3 million, about 1e-6 s after 10 million. With a
+/// snap of 1e-6 of the substep every bin boundary then cut two short RK4 substeps out of each
+/// 10 ms (issue 15: doStep 40 % slower after 500 s). A bin moved by 10 us is 1e-3 of its length
+/// and the 1 s MTVV window 2e-5 at most (MTVV's own resolution is the 10 ms bin); the window's
+/// start moved by 10 us changes a_wb by 10 us over the window's length. With exact
+/// communication points nothing moves.
+pub const BOUNDARY_SNAP_FRACTION: f64 = COMMUNICATION_TOLERANCE_FRACTION;
 
 /// Spacing of doubles at `x`: the resolution of a clock that reads `x`.
 pub fn ulp(x: f64) -> f64 {
