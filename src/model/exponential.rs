@@ -98,7 +98,9 @@ fn column<const N: usize, const M: usize>(m: &SMatrix<f64, N, M>, j: usize) -> [
 /// (4) and to the remainder's Hermite data (4).
 #[derive(Clone, Debug)]
 pub(super) struct Mechanics {
-    /// `e^{Ah}` (4 columns) and the responses to the tyre force's monomials (4).
+    /// The responses to the tyre force's monomials (4 columns) and `e^{Ah}` (4): the road's
+    /// first, since it is known early, and the state's last, since it is the end of the last
+    /// substep (the chain of dependent additions after it is then four long, not eight).
     pub free: [[f64; 4]; 8],
     /// The responses to the remainder's start data `(rho_0, h rho'_0)` when its end is
     /// extrapolated linearly from them (`rho_1 = rho_0 + h rho'_0`, `h rho'_1 = h rho'_0`).
@@ -119,8 +121,8 @@ impl Mechanics {
         let [r0, r1, r2, r3] = remainder;
         Mechanics {
             free: std::array::from_fn(|c| match c {
-                0..4 => column(&phi, c),
-                _ => tyre[c - 4].into(),
+                0..4 => tyre[c].into(),
+                _ => column(&phi, c - 4),
             }),
             predict: [(r0 + r2).into(), (r1 + r2 + r3).into()],
             correct: [r2.into(), r3.into()],

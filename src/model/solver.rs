@@ -165,10 +165,18 @@ fn mechanics_point_with(
 #[inline]
 fn with_filter(prop: &Propagator, mut p: Point, x: &FilterVector) -> Point {
     if let Some(f) = &prop.filter {
-        p.a_w = f.c.dot(x) + f.d * p.a_s;
-        p.a_w_rate = f.ca.dot(x) + f.cb * p.a_s + f.d * p.jerk;
+        p.a_w = pairwise_dot(&f.c, x) + f.d * p.a_s;
+        p.a_w_rate = pairwise_dot(&f.ca, x) + f.cb * p.a_s + f.d * p.jerk;
     }
     p
+}
+
+/// `a . b` as a tree of sums (((a0 b0 + a1 b1) + (a2 b2 + a3 b3)) + ...): three dependent
+/// additions instead of seven on the path from the filter's state to a_w.
+#[inline(always)]
+fn pairwise_dot(a: &FilterVector, b: &FilterVector) -> f64 {
+    let p: [f64; WK_STATES] = std::array::from_fn(|i| a[i] * b[i]);
+    ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]))
 }
 
 /// The four mechanical states z_s, vz_s, z_u, vz_u.
@@ -252,7 +260,7 @@ fn exponential_substep<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
     let m0 = mechanical(y);
     let mut m1 = combine(
         &mech.free,
-        &[m0[0], m0[1], m0[2], m0[3], w[0], w[1], w[2], w[3]],
+        &[w[0], w[1], w[2], w[3], m0[0], m0[1], m0[2], m0[3]],
     );
     // The spring at the predicted end and its slopes, when there is a remainder to correct.
     let mut predicted_spring = None;
