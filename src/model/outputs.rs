@@ -71,6 +71,7 @@ pub(super) fn update(
 /// [`update`] right after a step: the cached evaluation at the step's end was made with the
 /// step's inputs, so it is the model now without comparing the inputs again.
 #[inline]
+#[cfg_attr(feature = "trivial-model", allow(dead_code))]
 pub(super) fn update_after_step(
     cfg: &Config,
     sim: &Simulation,
