@@ -1088,6 +1088,18 @@ fn every_step_size_returns_with_a_status() {
 // ---------------------------------------------------------------------------------------------
 
 /// An instance of the vehicle body (the binary's second model, picked by its GUID).
+/// Takes an instance through the experiment's setup and initialization with its defaults.
+///
+/// # Safety
+/// `c` as returned by fmi2Instantiate.
+unsafe fn initialize(c: fmi2Component) {
+    unsafe {
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+    }
+}
+
 fn body_instance(log: &Log) -> fmi2Component {
     let cb = callbacks(log);
     let guid = std::ffi::CString::new(crate::body::description::GUID).unwrap();
@@ -1113,9 +1125,7 @@ fn the_guid_picks_the_model_and_each_pointer_runs_its_own_models_code() {
     assert!(!body.is_null(), "{:?}", log.messages.lock().unwrap());
     car.exit();
     unsafe {
-        assert_eq!(fmi2SetupExperiment(body, 0, 0.0, 0.0, 0, 0.0), OK);
-        assert_eq!(fmi2EnterInitializationMode(body), OK);
-        assert_eq!(fmi2ExitInitializationMode(body), OK);
+        initialize(body);
     }
     // The same value reference means different variables in the two models.
     let (fl, m_body) = (
@@ -1177,9 +1187,7 @@ fn output_derivatives_are_the_bodys_rates() {
     let body = body_instance(&log);
     use crate::body::description::vr as b;
     unsafe {
-        assert_eq!(fmi2SetupExperiment(body, 0, 0.0, 0.0, 0, 0.0), OK);
-        assert_eq!(fmi2EnterInitializationMode(body), OK);
-        assert_eq!(fmi2ExitInitializationMode(body), OK);
+        initialize(body);
         assert_eq!(fmi2SetReal(body, &b::F_fl, 1, &1000.0), OK);
         assert_eq!(fmi2DoStep(body, 0.0, 0.5, 1), OK);
     }
@@ -1273,9 +1281,7 @@ fn fmi2_get_real_reads_every_real_as_the_model_does_in_both_models() {
     let log = Box::new(Log::default());
     let body = body_instance(&log);
     unsafe {
-        assert_eq!(fmi2SetupExperiment(body, 0, 0.0, 0.0, 0, 0.0), OK);
-        assert_eq!(fmi2EnterInitializationMode(body), OK);
-        assert_eq!(fmi2ExitInitializationMode(body), OK);
+        initialize(body);
         assert_eq!(fmi2DoStep(body, 0.0, 0.01, 1), OK);
     }
     fast_reads_agree_with_read::<crate::body::BodyModel>(body);

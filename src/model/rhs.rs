@@ -114,24 +114,34 @@ impl Config {
         self.body == BodySource::External
     }
 
+    /// The road's elevation and rate at `t` s since the start: the internal road's sample
+    /// (unless `internal` is false, which the fast lane's compile-time specialisation uses to
+    /// leave that code out), else the inputs q_in, dq_in, held over the communication step or
+    /// following the derivatives the importer set (canInterpolateInputs = true).
+    #[inline(always)]
+    fn road_at(&self, t: f64, inputs: &ExternalInputs, internal: bool) -> (f64, f64) {
+        match &self.road {
+            RoadInput::Internal {
+                profile,
+                speed,
+                start,
+            } if internal => {
+                let (q, slope) = profile.sample(start + speed * t);
+                (q, speed * slope)
+            }
+            _ => {
+                let tau = t - inputs.t0;
+                (poly(&inputs.q, tau), poly(&inputs.dq, tau))
+            }
+        }
+    }
+
     /// The road, actuator force and (External) body motion at `t` s since the experiment's
     /// start.
     #[inline(always)]
     pub fn excitation_at(&self, t: f64, inputs: &ExternalInputs) -> Excitation {
         let tau = t - inputs.t0;
-        // Inputs are held over the communication step, or follow the derivatives the
-        // importer set (canInterpolateInputs = true).
-        let (q, dq) = match &self.road {
-            RoadInput::Internal {
-                profile,
-                speed,
-                start,
-            } => {
-                let (q, slope) = profile.sample(start + speed * t);
-                (q, speed * slope)
-            }
-            RoadInput::External => (poly(&inputs.q, tau), poly(&inputs.dq, tau)),
-        };
+        let (q, dq) = self.road_at(t, inputs, true);
         let body = if self.external_body() {
             BodyMotion {
                 z: poly(&inputs.z_body, tau),
@@ -161,18 +171,7 @@ impl Config {
         t: f64,
         inputs: &ExternalInputs,
     ) -> Excitation {
-        let tau = t - inputs.t0;
-        let (q, dq) = match &self.road {
-            RoadInput::Internal {
-                profile,
-                speed,
-                start,
-            } if !EXTERNAL_ROAD => {
-                let (q, slope) = profile.sample(start + speed * t);
-                (q, speed * slope)
-            }
-            _ => (poly(&inputs.q, tau), poly(&inputs.dq, tau)),
-        };
+        let (q, dq) = self.road_at(t, inputs, !EXTERNAL_ROAD);
         Excitation {
             q,
             dq,

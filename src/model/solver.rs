@@ -756,19 +756,6 @@ impl Simulation {
                 },
             });
         }
-        let Some(Evaluation {
-            time: cache_time,
-            in_window: cache_in_window,
-            excitation: cache_road,
-            end:
-                End::Exponential {
-                    point,
-                    stroke: cache_stroke,
-                },
-        }) = &mut self.cache
-        else {
-            return Ok(0);
-        };
         let mut taken = 0;
         loop {
             let t = self.time;
@@ -792,6 +779,15 @@ impl Simulation {
                 break;
             }
             let road1 = cfg.lane_excitation::<EXTERNAL_ROAD, ACTUATED>(t_next, external);
+            // The cache holds the exponential integrator's end data (made so above).
+            let Some(Evaluation {
+                excitation: cache_road,
+                end: End::Exponential { point, .. },
+                ..
+            }) = &mut self.cache
+            else {
+                break;
+            };
             let Some(energy) = exponential_substep::<EXTERNAL_ROAD, ACTUATED>(
                 cfg,
                 prop,
@@ -807,22 +803,21 @@ impl Simulation {
                 break;
             };
             *cache_road = road1;
-            // As `commit`, which the borrow of the cache keeps out of reach here.
-            self.time = t_next;
-            if in_window {
-                self.window_time += step;
-                self.running.accumulate(energy);
-                if hits_boundary {
-                    self.running.close_bin();
-                }
-                self.peak_a_w = self.peak_a_w.max(point.a_w.abs());
-            }
+            let a_w = point.a_w;
+            self.commit(t_next, step, in_window, hits_boundary, energy, a_w);
             taken += 1;
         }
-        if taken > 0 {
-            *cache_time = self.time;
-            *cache_in_window = self.time >= cfg.evaluation_start - snap;
-            *cache_stroke = self.y[Z_S] - self.y[Z_U];
+        if taken > 0
+            && let Some(Evaluation {
+                time,
+                in_window,
+                end: End::Exponential { stroke, .. },
+                ..
+            }) = &mut self.cache
+        {
+            *time = self.time;
+            *in_window = self.time >= cfg.evaluation_start - snap;
+            *stroke = self.y[Z_S] - self.y[Z_U];
         }
         Ok(taken)
     }
