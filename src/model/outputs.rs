@@ -173,9 +173,7 @@ fn write(
     let mean = |integral: f64| integral.max(0.0) * inv_t_w;
     let a_wb = mean(y[INT_AW2]).sqrt();
     let f_t_rms = mean(y[INT_FT2]).sqrt();
-    // Written in place (no copy of the struct); if one overflowed, the step is a Discard and
-    // the outputs show the overflow.
-    variables.outputs = Outputs {
+    let outputs = Outputs {
         z_s: y[Z_S],
         z_u: y[Z_U],
         vz_s: y[VZ_S],
@@ -207,7 +205,8 @@ fn write(
         F_body: now.body_force,
     };
     // One sum without branches on the hot path; the names only when something overflowed.
-    let o = &variables.outputs;
+    // Only finite outputs are stored: after a Discard they describe the last valid state.
+    let o = &outputs;
     let sum = o.z_s
         + o.z_u
         + o.vz_s
@@ -236,6 +235,7 @@ fn write(
     if !sum.is_finite() {
         return Err(overflowed(o, sim.time));
     }
+    variables.outputs = outputs;
     Ok(())
 }
 
