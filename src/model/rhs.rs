@@ -140,23 +140,8 @@ impl Config {
     /// start.
     #[inline(always)]
     pub fn excitation_at(&self, t: f64, inputs: &ExternalInputs) -> Excitation {
-        let tau = t - inputs.t0;
         let (q, dq) = self.road_at(t, inputs, true);
-        let body = if self.external_body() {
-            BodyMotion {
-                z: poly(&inputs.z_body, tau),
-                vz: poly(&inputs.vz_body, tau),
-                a: rate(&inputs.vz_body, tau),
-            }
-        } else {
-            BodyMotion::default()
-        };
-        Excitation {
-            q,
-            dq,
-            f_act: poly(&inputs.f_act, tau),
-            body,
-        }
+        self.excitation_on(t, inputs, RoadPoint { q, dq })
     }
 
     /// [`Config::excitation_at`] for the exponential integrator's fast lane (bodySource =
@@ -206,7 +191,7 @@ impl Config {
 
     /// [`Config::excitation_at`] with the road already known (the internal road's sample at
     /// `t` from the end of the last substep).
-    #[inline]
+    #[inline(always)]
     pub fn excitation_on(&self, t: f64, inputs: &ExternalInputs, road: RoadPoint) -> Excitation {
         let tau = t - inputs.t0;
         let body = if self.external_body() {
