@@ -134,12 +134,8 @@ impl HandWritten {
     }
 }
 
-fn do_step(c: &mut Criterion) {
-    let mut group = c.benchmark_group("doStep_1ms");
-    for (name, road, spring, evaluation) in CONFIGS {
-        let mut instance = Instance::new(road, spring, evaluation);
-        group.bench_function(name, |b| b.iter(|| instance.step()));
-    }
+/// The hand-written floor in a group, beside what the group measures.
+fn bench_hand_written(group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>) {
     let mut hand = HandWritten {
         y: [0.0; 4],
         q: 0.01,
@@ -150,6 +146,15 @@ fn do_step(c: &mut Criterion) {
             black_box(&hand.y);
         })
     });
+}
+
+fn do_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("doStep_1ms");
+    for (name, road, spring, evaluation) in CONFIGS {
+        let mut instance = Instance::new(road, spring, evaluation);
+        group.bench_function(name, |b| b.iter(|| instance.step()));
+    }
+    bench_hand_written(&mut group);
     group.finish();
 }
 
@@ -192,16 +197,7 @@ fn integrator(c: &mut Criterion) {
             });
         }
     }
-    let mut hand = HandWritten {
-        y: [0.0; 4],
-        q: 0.01,
-    };
-    group.bench_function("hand_written_linear", |b| {
-        b.iter(|| {
-            hand.step();
-            black_box(&hand.y);
-        })
-    });
+    bench_hand_written(&mut group);
     group.finish();
 }
 
