@@ -510,6 +510,18 @@ fn accessors(model: &Model) -> TokenStream {
     };
     let (reals, integers, booleans) = (of(Type::Real), of(Type::Integer), of(Type::Boolean));
     let (get_r, get_i, get_b) = (getter(&reals), getter(&integers), getter(&booleans));
+    // Each Real's reference and the byte offset of its field: a reader by reference can then
+    // load the value without the match's jump (fmi2GetReal's hot path).
+    let real_fields: Vec<TokenStream> = reals
+        .iter()
+        .map(|v| {
+            let vr = ident(v);
+            let group = format_ident!("{}", group_field(v.causality));
+            quote! { (vr::#vr, ::core::mem::offset_of!(Variables, #group.#vr)), }
+        })
+        .collect();
+    let real_values: Vec<TokenStream> = reals.iter().map(|v| field(v)).collect();
+    let real_count = reals.len();
     // A writer's body: the match over its arms, or, for a model without such variables (the
     // vehicle body has no settable Integer), a plain "no such variable".
     let write_body = |arms: Vec<TokenStream>, fallible: bool| -> TokenStream {
@@ -538,6 +550,16 @@ fn accessors(model: &Model) -> TokenStream {
     );
     quote! {
         impl Variables {
+            /// Every Real variable's value reference and the byte offset of its field in
+            /// `Variables`; every such field is an `f64` (`real_fields_are_f64`).
+            pub const REAL_FIELDS: [(u32, usize); #real_count] = [ #( #real_fields )* ];
+
+            /// Compiles only if every field in [`Variables::REAL_FIELDS`] is an `f64`.
+            #[allow(dead_code)]
+            fn real_fields_are_f64(&self) -> [f64; #real_count] {
+                [ #( #real_values ),* ]
+            }
+
             /// Value of a Real variable, `None` for an unknown value reference.
             pub fn get_real(&self, value_reference: u32) -> Option<f64> {
                 match value_reference { #( #get_r )* _ => None }

@@ -54,7 +54,7 @@ def rss_bytes() -> int:
     return 0
 
 
-def main(fmu: Path, trivial_fmu: Path, repeat: int = 3, sweeps_only: bool = False) -> int:
+def main(fmu: Path, trivial_fmu: Path, repeat: int = 9, sweeps_only: bool = False) -> int:
     """`qcar bench`: prints the measurements (`--sweeps`: only the cluster scaling)."""
     if sweeps_only:
         print_scaling(sweep_scaling(fmu))

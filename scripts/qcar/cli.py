@@ -174,7 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = command("bench", "fmpy against a trivial FMU, memory per instance, the study sequential and on Dask")
     s.add_argument("--trivial", type=Path, default=Path("target/trivial/fmu/QuarterCarAirSuspension.fmu"))
-    s.add_argument("--repeat", type=positive_int, default=3)
+    s.add_argument("--repeat", type=positive_int, default=9)
     s.add_argument("--sweeps", action="store_true", help="only sweeps on a real cluster: cases/s against 1, 2 workers")
     return p
 

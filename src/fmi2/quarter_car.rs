@@ -55,6 +55,45 @@ const VR_LIMIT: usize = value_reference_limit(VARIABLES);
 /// By value reference, where [`FmuModel::read`] and [`FmuModel::read_real`] find a Real.
 static REAL_SOURCE: [RealSource; VR_LIMIT] = real_sources(VARIABLES, STATES);
 
+/// By value reference: the byte offset of a Real's field in [`Variables`], or `NO_FIELD`.
+static REAL_OFFSET: [u16; VR_LIMIT] = real_offsets();
+
+/// No entry in [`REAL_OFFSET`].
+const NO_FIELD: u16 = u16::MAX;
+const _: () = assert!(std::mem::size_of::<Variables>() < NO_FIELD as usize);
+
+#[allow(clippy::indexing_slicing)] // const evaluation: out of bounds fails the build
+const fn real_offsets() -> [u16; VR_LIMIT] {
+    let mut table = [NO_FIELD; VR_LIMIT];
+    let mut i = 0;
+    while i < Variables::REAL_FIELDS.len() {
+        let (vr, offset) = Variables::REAL_FIELDS[i];
+        table[vr as usize] = offset as u16;
+        i += 1;
+    }
+    table
+}
+
+/// The Real field of `variables` at byte `offset`, an entry of [`REAL_OFFSET`] other than
+/// `NO_FIELD`: one load, where [`Variables::get_real`]'s match is an indirect jump.
+#[inline(always)]
+fn real_field(variables: &Variables, offset: u16) -> Option<f64> {
+    if offset == NO_FIELD {
+        return None;
+    }
+    // SAFETY: `offset` is `offset_of!` a field of `Variables` (`Variables::REAL_FIELDS`,
+    // generated from the variable table with the struct), and every such field is an f64
+    // (`Variables::real_fields_are_f64` compiles only then); `variables` is a live reference,
+    // so the field is in bounds, aligned and initialized.
+    Some(unsafe {
+        std::ptr::from_ref(variables)
+            .cast::<u8>()
+            .add(usize::from(offset))
+            .cast::<f64>()
+            .read()
+    })
+}
+
 /// No entry in [`STATE_OF`].
 const NONE: u8 = u8::MAX;
 const _: () = assert!(STATES.len() < NONE as usize);
@@ -182,7 +221,9 @@ impl FmuModel for Model {
     fn read_real(&self, vr: u32) -> Option<f64> {
         match REAL_SOURCE.get(vr as usize) {
             Some(&RealSource::State(i)) => self.continuous_states().get(usize::from(i)).copied(),
-            Some(RealSource::Variable) => self.variables.get_real(vr),
+            Some(RealSource::Variable) => {
+                real_field(&self.variables, REAL_OFFSET.get(vr as usize).copied()?)
+            }
             _ => None,
         }
     }
@@ -403,6 +444,32 @@ mod tests {
                 Some(real.map_or(RealSource::None, expected)),
                 "value reference {r}"
             );
+        }
+    }
+
+    /// The offset table reads every Real's own field: each Real set to a distinct value (by
+    /// the generated writer) reads back as that value and as the generated match's.
+    #[test]
+    fn the_offset_table_reads_each_real_s_own_field() {
+        let mut variables = Variables::default();
+        let reals: Vec<u32> = VARIABLES
+            .iter()
+            .filter(|v| matches!(v.base_type, BaseType::Real))
+            .map(|v| v.value_reference)
+            .collect();
+        assert_eq!(reals.len(), Variables::REAL_FIELDS.len());
+        for &r in &reals {
+            assert!(variables.restore_real(r, 1000.0 + f64::from(r)), "{r}");
+        }
+        for &r in &reals {
+            let offset = REAL_OFFSET.get(r as usize).copied().unwrap_or(NO_FIELD);
+            assert_eq!(real_field(&variables, offset), Some(1000.0 + f64::from(r)), "{r}");
+            assert_eq!(real_field(&variables, offset), variables.get_real(r), "{r}");
+        }
+        for r in 0..VR_LIMIT as u32 {
+            if !reals.contains(&r) {
+                assert_eq!(REAL_OFFSET.get(r as usize), Some(&NO_FIELD), "{r}");
+            }
         }
     }
 }
