@@ -57,6 +57,11 @@ pub struct Instance<M: FmuModel> {
     pub state: State,
     pub model: M,
     terminate_requested: bool,
+    /// Co-Simulation: an input was set since the outputs were last computed. They are
+    /// recomputed when next read ([`Self::refresh_stale_outputs`]) rather than at every
+    /// fmi2SetReal: an importer sets its inputs every step, and a doStep computes the outputs
+    /// anyway, so most sets are never read before the next step.
+    outputs_stale: bool,
     /// Addresses of the FMU states this instance handed out and has not freed.
     snapshots: HashSet<usize>,
 }
@@ -70,6 +75,7 @@ impl<M: FmuModel> Instance<M> {
             state: State::Instantiated,
             model: M::new(),
             terminate_requested: false,
+            outputs_stale: false,
             snapshots: HashSet::new(),
         }
     }
@@ -181,6 +187,26 @@ impl<M: FmuModel> Instance<M> {
         self.model = M::new();
         self.state = State::Instantiated;
         self.terminate_requested = false;
+        self.outputs_stale = false;
+    }
+
+    /// Recomputes the outputs if an input was set since they were (see `outputs_stale`):
+    /// before anything reads them or takes them into an FMU state. The model's error, if the
+    /// inputs leave it no valid outputs, is the reader's (as it was fmi2SetReal's).
+    #[inline(always)]
+    fn refresh_stale_outputs(&mut self) -> Result<(), Error> {
+        if self.outputs_stale {
+            return self.refresh_now();
+        }
+        Ok(())
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn refresh_now(&mut self) -> Result<(), Error> {
+        self.model.refresh_outputs()?;
+        self.outputs_stale = false;
+        Ok(())
     }
 
     pub fn wants_to_terminate(&self) -> bool {
@@ -241,6 +267,7 @@ impl<M: FmuModel> Instance<M> {
         let (Some(vrs), Some(out)) = (vrs, out) else {
             return Err(null_arrays());
         };
+        self.refresh_stale_outputs()?;
         let mut up_to_date = !matches!(
             self.state,
             State::InitializationMode | State::EventMode | State::ContinuousTimeMode
@@ -279,6 +306,7 @@ impl<M: FmuModel> Instance<M> {
         ) {
             return self.get_reals_in_general(vrs, out);
         }
+        self.refresh_stale_outputs()?;
         for (&vr, slot) in vrs.iter().zip(out.iter_mut()) {
             *slot = match self.model.read_real(vr) {
                 Some(v) => v,
@@ -424,6 +452,8 @@ impl<M: FmuModel> Instance<M> {
                 self.model.invalidate();
                 self.ensure_initialized()?;
             }
+            // Co-Simulation: when next read (`outputs_stale`).
+            _ if self.kind == Kind::CoSimulation => self.outputs_stale = true,
             _ => self.model.refresh_outputs()?,
         }
         Ok(())
@@ -463,7 +493,12 @@ impl<M: FmuModel> Instance<M> {
         if !(h > 0.0 && h <= f64::MAX && (current + h).abs() <= f64::MAX) {
             return Err(invalid_step(h));
         }
-        match self.model.do_step(current, h) {
+        let result = self.model.do_step(current, h);
+        // A step that ran (or was cut by a Discard) left the outputs at its end.
+        if !matches!(result, Err(Error::Refused(_))) {
+            self.outputs_stale = false;
+        }
+        match result {
             Ok(substeps) => {
                 if self.is_enabled(Category::Solver) {
                     self.log_step(current, h, substeps);
@@ -531,6 +566,7 @@ impl<M: FmuModel> Instance<M> {
             }
         }
         self.ensure_initialized()?;
+        self.refresh_stale_outputs()?;
         self.model.output_derivatives(vrs, orders, out)
     }
 
@@ -609,6 +645,7 @@ impl<M: FmuModel> Instance<M> {
                 );
             }
         }
+        self.refresh_stale_outputs()?;
         self.model
             .directional_derivative(unknowns, knowns, seed, out)
     }
@@ -635,6 +672,8 @@ impl<M: FmuModel> Instance<M> {
     }
 
     pub fn get_fmu_state(&mut self, slot: &mut fmi2FMUstate) -> Result<(), Error> {
+        // A snapshot's outputs are those of its state and inputs.
+        self.refresh_stale_outputs()?;
         let snapshot = Snapshot {
             model: self.model.clone(),
             state: self.state,
@@ -666,6 +705,7 @@ impl<M: FmuModel> Instance<M> {
         self.model = model;
         self.state = fmi_state;
         self.terminate_requested = terminate;
+        self.outputs_stale = false;
         Ok(())
     }
 

@@ -463,7 +463,11 @@ mod tests {
         }
         for &r in &reals {
             let offset = REAL_OFFSET.get(r as usize).copied().unwrap_or(NO_FIELD);
-            assert_eq!(real_field(&variables, offset), Some(1000.0 + f64::from(r)), "{r}");
+            assert_eq!(
+                real_field(&variables, offset),
+                Some(1000.0 + f64::from(r)),
+                "{r}"
+            );
             assert_eq!(real_field(&variables, offset), variables.get_real(r), "{r}");
         }
         for r in 0..VR_LIMIT as u32 {

@@ -1287,3 +1287,41 @@ fn fmi2_get_real_reads_every_real_as_the_model_does_in_both_models() {
     fast_reads_agree_with_read::<crate::body::BodyModel>(body);
     unsafe { fmi2FreeInstance(body) };
 }
+
+/// Co-Simulation: fmi2SetReal of an input leaves the outputs to be recomputed when they are
+/// next read. A read right after the set gives the outputs at the new input (the road and
+/// the tyre force of eq. 3 at it, bit for bit); an input that leaves the model no finite
+/// outputs is refused at the read, with the model's reason, and at the step.
+#[test]
+fn outputs_follow_an_input_set_when_they_are_read() {
+    let car = Fmu::external(Kind::CoSimulation);
+    car.exit();
+    assert_eq!(unsafe { fmi2DoStep(car.c, 0.0, 0.01, 1) }, OK);
+    let get = |r| {
+        let (status, v) = car.get_real(r);
+        assert_eq!(status, OK, "{}", car.text());
+        v
+    };
+    let (k_t, c_t, z_u, vz_u) = (get(vr::k_t), get(vr::c_t), get(vr::z_u), get(vr::vz_u));
+    let f_t = get(vr::F_t);
+    for (q, dq) in [(0.02, 0.0), (-0.01, 0.3)] {
+        assert_eq!(car.set_real(vr::q_in, q), OK);
+        assert_eq!(car.set_real(vr::dq_in, dq), OK);
+        assert_eq!(get(vr::q), q);
+        assert_eq!(get(vr::dq), dq);
+        let expected = k_t * (q - z_u) + c_t * (dq - vz_u);
+        assert_eq!(get(vr::F_t), expected);
+        assert_ne!(expected, f_t);
+    }
+    // Several sets without a read, then the outputs of the last.
+    for q in [0.5, -0.5, 0.005] {
+        assert_eq!(car.set_real(vr::q_in, q), OK);
+    }
+    assert_eq!(get(vr::q), 0.005);
+    // No finite tyre force at this road: the read says so; the step is discarded.
+    assert_eq!(car.set_real(vr::q_in, 1e306), OK);
+    car.clear();
+    assert_ne!(car.get_real(vr::a_u).0, OK);
+    assert!(car.text().contains("not finite"), "{}", car.text());
+    assert_ne!(unsafe { fmi2DoStep(car.c, 0.01, 0.01, 1) }, OK);
+}
