@@ -12,7 +12,6 @@
 pub mod body;
 mod c_args;
 pub mod comfort;
-mod cpu;
 pub mod fmi2;
 pub mod fmi3;
 pub mod model;

@@ -183,9 +183,6 @@ pub(super) struct Propagator {
     pub k_air0: f64,
     pub inv_m_s: f64,
     pub inv_m_u: f64,
-    /// Whether regular substeps may take the lane compiled for AVX2 where the CPU has it
-    /// (`crate::cpu::wide`); the same numbers either way, so only the tests turn it off.
-    pub wide_vectors: bool,
 }
 
 impl Propagator {
@@ -205,7 +202,6 @@ impl Propagator {
             k_air0,
             inv_m_s: 1.0 / car.m_s,
             inv_m_u: 1.0 / car.m_u,
-            wide_vectors: true,
         }
     }
 

@@ -718,28 +718,9 @@ impl Simulation {
     }
 
     /// [`Simulation::regular_run`] for one kind of road and actuator (see
-    /// [`Config::lane_excitation`]). Compiled twice: for any x86-64 (SSE2), and for AVX2,
-    /// taken where the CPU has it and the propagator allows it ([`crate::cpu::wide`]). The
-    /// matrix products then take four doubles per instruction instead of two, with the same
-    /// numbers bit for bit: AVX2 has no fused multiply-add (that is FMA, not enabled), and the
-    /// compiler neither contracts nor reorders floating-point operations, so each product and
-    /// sum is the one the SSE2 variant rounds
-    /// (`tests::the_avx2_lane_gives_the_baseline_lane_bit_for_bit`).
+    /// [`Config::lane_excitation`]).
     #[inline(never)]
     fn regular_run_as<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
-        &mut self,
-        args: LaneArgs,
-    ) -> Result<usize, ModelError> {
-        crate::cpu::wide(
-            args.1.wide_vectors,
-            #[inline(always)]
-            || self.lane::<EXTERNAL_ROAD, ACTUATED>(args),
-        )
-    }
-
-    /// The body of [`Simulation::regular_run_as`], inlined into each variant.
-    #[inline(always)]
-    fn lane<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
         &mut self,
         (cfg, prop, t_end, external, eps, snap): LaneArgs,
     ) -> Result<usize, ModelError> {
@@ -1061,47 +1042,6 @@ mod tests {
                 // Not the RK4 result by another name.
                 assert_ne!(f, k, "{name}");
             }
-        }
-    }
-
-    /// The lane compiled for AVX2 (taken on this machine if it has AVX2) and the baseline SSE2
-    /// lane give the same state and outputs bit for bit, on the default road, class E with
-    /// lift-off and with the actuator's input (the other lane kinds).
-    #[test]
-    fn the_avx2_lane_gives_the_baseline_lane_bit_for_bit() {
-        for (class, f_act) in [
-            (RoadClass::B, 0.0),
-            (RoadClass::E, 0.0),
-            (RoadClass::C, 250.0),
-        ] {
-            let runs: Vec<Model> = [true, false]
-                .into_iter()
-                .map(|wide| {
-                    let mut m = Model::new();
-                    m.variables.parameters.roadClass = class;
-                    m.variables.parameters.evaluationStart = 0.5;
-                    m.setup_experiment(0.0, Some(4.0));
-                    m.initialize().unwrap();
-                    let mut cfg = (**m.config.as_ref().unwrap()).clone();
-                    cfg.propagator.as_mut().unwrap().wide_vectors = wide;
-                    m.config = Some(std::sync::Arc::new(cfg));
-                    for k in 0..4000 {
-                        m.variables.inputs.F_act = f_act * (k as f64 * 0.01).sin();
-                        m.do_step(1e-3).unwrap();
-                    }
-                    m
-                })
-                .collect();
-            let [wide, baseline] = [&runs[0], &runs[1]];
-            let bits = |m: &Model| m.sim.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(wide), bits(baseline), "class {class:?}");
-            for ((name, a), (_, b)) in statistics(wide).iter().zip(statistics(baseline)) {
-                assert_eq!(a.to_bits(), b.to_bits(), "class {class:?} {name}");
-            }
-            assert_eq!(
-                wide.variables.outputs.a_w.to_bits(),
-                baseline.variables.outputs.a_w.to_bits()
-            );
         }
     }
 }
