@@ -315,7 +315,7 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
                 }
             }
         },
-        Err(Refusal::Busy(header)) => registry::refused_free(&header),
+        Err(Refusal::Busy(header)) => registry::refused_free(&*header),
         Err(Refusal::Unknown) => {}
     });
 }

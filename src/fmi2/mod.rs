@@ -30,7 +30,7 @@ pub mod instance;
 mod logging;
 pub mod model_api;
 mod quarter_car;
-mod registry;
+pub(crate) mod registry;
 mod vehicle_body;
 
 #[cfg(test)]

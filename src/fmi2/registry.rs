@@ -37,6 +37,27 @@ use fmi::fmi2::binding::fmi2Component;
 use super::instance::{Header, Instance};
 use super::model_api::FmuModel;
 
+/// Where a refused call's log line goes: the instance's logger, reachable without the instance
+/// (another thread may be using it, or freeing it).
+pub trait RefusalLog: Send + Sync {
+    fn log_refusal(&self, message: &str);
+}
+
+impl RefusalLog for Header {
+    fn log_refusal(&self, message: &str) {
+        Header::log_refusal(self, message);
+    }
+}
+
+/// An instance type other than FMI 2.0's that the registry also holds (the FMI 3.0 instance),
+/// with its tag: distinct from every [`Tagged::TAG`] and from every other such type's (the
+/// exports assert it at compile time), since the tag is what lets [`Held::lease_as`] give out
+/// a `&mut Self` for an entry.
+pub trait Registered {
+    /// 1 to 15.
+    const TAG: u8;
+}
+
 /// Live instances at once; fmi2Instantiate refuses one more with a log line that says so.
 pub const CAPACITY: usize = 4096;
 /// Bytes per entry: one cache line, so that instances on different threads share none, and
@@ -69,7 +90,7 @@ pub trait Tagged: FmuModel {
 struct Entry {
     state: AtomicU64,
     instance: UnsafeCell<*mut ()>,
-    header: UnsafeCell<Option<Arc<Header>>>,
+    header: UnsafeCell<Option<Arc<dyn RefusalLog>>>,
 }
 
 // SAFETY: `instance` and `header` are written only by the thread that holds the entry CLAIMED
@@ -111,6 +132,13 @@ pub struct Lease<M: FmuModel> {
     instance: *mut Instance<M>,
 }
 
+/// A call's exclusive access to one instance of a [`Registered`] type; gives the busy bit back
+/// when dropped.
+pub struct LeaseAs<T: Registered> {
+    held: Held,
+    instance: *mut T,
+}
+
 /// Why a component pointer was refused.
 pub enum Refusal {
     /// Null, freed, foreign or an instance of another model: nothing can be logged (there is
@@ -118,7 +146,7 @@ pub enum Refusal {
     Unknown,
     /// A live instance that another call is using right now (its header, kept alive for the
     /// log line even if the instance is freed meanwhile).
-    Busy(Arc<Header>),
+    Busy(Arc<dyn RefusalLog>),
 }
 
 /// The entry `c` names and the generation its low bits carry, if it points into the table.
@@ -142,6 +170,49 @@ fn is_live_as(state: u64, pointer_generation: usize) -> bool {
 /// the instance's logger, if `CAPACITY` instances are live.
 pub fn register<M: Tagged>(instance: Instance<M>) -> fmi2Component {
     const { assert!(M::TAG >= 1 && M::TAG <= 15, "a model tag is 1 to 15") };
+    let header = Arc::clone(&instance.header);
+    let raw = Box::into_raw(Box::new(instance));
+    match register_entry(raw.cast(), M::TAG, header) {
+        Some(address) => address as fmi2Component,
+        None => {
+            // SAFETY: `raw` came from Box::into_raw above and no entry holds it.
+            let instance = unsafe { Box::from_raw(raw) };
+            refused_full(&*instance.header, "fmi2Instantiate", "fmi2FreeInstance");
+            std::ptr::null_mut()
+        }
+    }
+}
+
+/// [`register`] for a [`Registered`] type: the pointer, or `instance` back if `CAPACITY`
+/// instances are live (then `log` has said so, naming `instantiate` and `free`).
+pub fn register_as<T: Registered>(
+    instance: T,
+    log: Arc<dyn RefusalLog>,
+    (instantiate, free): (&str, &str),
+) -> Result<*mut std::ffi::c_void, T> {
+    const { assert!(T::TAG >= 1 && T::TAG <= 15, "a model tag is 1 to 15") };
+    let raw = Box::into_raw(Box::new(instance));
+    match register_entry(raw.cast(), T::TAG, Arc::clone(&log)) {
+        Some(address) => Ok(address as *mut std::ffi::c_void),
+        None => {
+            refused_full(&*log, instantiate, free);
+            // SAFETY: `raw` came from Box::into_raw above and no entry holds it.
+            Err(*unsafe { Box::from_raw(raw) })
+        }
+    }
+}
+
+#[cold]
+fn refused_full(log: &dyn RefusalLog, instantiate: &str, free: &str) {
+    log.log_refusal(&format!(
+        "{instantiate}: {CAPACITY} instances of this FMU are live in this process, the most it \
+         holds at once; free one with {free} first"
+    ));
+}
+
+/// Takes a free entry for the boxed instance `raw` of the model tagged `tag`: the address the
+/// importer gets, or None if `CAPACITY` instances are live.
+fn register_entry(raw: *mut (), tag: u8, header: Arc<dyn RefusalLog>) -> Option<usize> {
     let start = NEXT.fetch_add(1, Ordering::Relaxed);
     for k in 0..CAPACITY {
         let index = start.wrapping_add(k) % CAPACITY;
@@ -158,32 +229,26 @@ pub fn register<M: Tagged>(instance: Instance<M>) -> fmi2Component {
             continue;
         }
         let generation = (state >> GENERATION_SHIFT).wrapping_add(1);
-        let header = Arc::clone(&instance.header);
         // SAFETY: CLAIMED is ours: no other thread reads or writes these cells until LIVE is
         // set below (acquire needs LIVE, a busy refusal needs LIVE, free needs BUSY).
         unsafe {
-            *entry.instance.get() = Box::into_raw(Box::new(instance)).cast();
+            *entry.instance.get() = raw;
             *entry.header.get() = Some(header);
         }
         entry.state.store(
-            generation << GENERATION_SHIFT | u64::from(M::TAG) << MODEL_SHIFT | LIVE,
+            generation << GENERATION_SHIFT | u64::from(tag) << MODEL_SHIFT | LIVE,
             Ordering::Release,
         );
-        let address = entry as *const Entry as usize + (generation as usize & POINTER_GENERATION);
-        return address as fmi2Component;
+        return Some(entry as *const Entry as usize + (generation as usize & POINTER_GENERATION));
     }
-    instance.header.log_refusal(&format!(
-        "fmi2Instantiate: {CAPACITY} instances of this FMU are live in this process, the most it \
-         holds at once; free one with fmi2FreeInstance first"
-    ));
-    std::ptr::null_mut()
+    None
 }
 
 /// The header of the live entry for the log line of a refused call, read under `SLOW` so that
 /// it cannot be freed meanwhile; None if the entry is no longer that instance.
 #[cold]
 #[inline(never)]
-fn header_of(entry: &Entry, generation: usize) -> Option<Arc<Header>> {
+fn header_of(entry: &Entry, generation: usize) -> Option<Arc<dyn RefusalLog>> {
     let _slow = SLOW.lock().unwrap_or_else(PoisonError::into_inner);
     if !is_live_as(entry.state.load(Ordering::Acquire), generation) {
         return None;
@@ -252,6 +317,67 @@ impl Held {
     }
 }
 
+impl Held {
+    /// The held entry as an instance of `T`, if it was registered as `T`; else the entry back,
+    /// still held.
+    #[inline(always)]
+    pub fn lease_as<T: Registered>(self) -> Result<LeaseAs<T>, Held> {
+        if self.tag() != T::TAG {
+            return Err(self);
+        }
+        // SAFETY: as in `lease`: BUSY is ours, and the cell was written before LIVE was set.
+        let instance = unsafe { *self.entry.instance.get() }.cast::<T>();
+        Ok(LeaseAs {
+            held: self,
+            instance,
+        })
+    }
+}
+
+impl<T: Registered> LeaseAs<T> {
+    /// The instance; only one lease exists per instance at a time.
+    #[allow(clippy::mut_from_ref)]
+    #[inline(always)]
+    pub fn instance(&self) -> &mut T {
+        // SAFETY: the entry was registered as T (its tag, checked in `Held::lease_as`, is T's
+        // and no other type's), so the pointer came from Box::into_raw(Box<T>) in
+        // `register_as::<T>`; this lease holds the busy bit, so the box is not freed and no
+        // other reference to the instance exists while the caller uses this one.
+        unsafe { &mut *self.instance }
+    }
+
+    /// Frees the instance, as [`Lease::free`].
+    pub fn free(self) {
+        let this = ManuallyDrop::new(self);
+        let instance = release_entry(&this.held);
+        // SAFETY: registered as T (checked in `Held::lease_as`), hence a Box<T> from
+        // `register_as`; the entry no longer points to it, so no other call can reach it.
+        drop(unsafe { Box::from_raw(instance.cast::<T>()) });
+    }
+}
+
+/// Empties the held entry (not live, not busy, no model; the generation stays until the next
+/// register increments it, so the pointer is refused from now on) and returns what it held.
+fn release_entry(held: &Held) -> *mut () {
+    let entry = held.entry;
+    let (instance, header) = {
+        let _slow = SLOW.lock().unwrap_or_else(PoisonError::into_inner);
+        // SAFETY: BUSY is ours and SLOW is held: no lease and no busy refusal reads the cells.
+        let taken = unsafe {
+            (
+                std::mem::replace(&mut *entry.instance.get(), std::ptr::null_mut()),
+                (*entry.header.get()).take(),
+            )
+        };
+        entry
+            .state
+            .store(held.held & !(LIVE | BUSY | MODEL_MASK), Ordering::Release);
+        taken
+    };
+    drop(header);
+    instance
+}
+
 impl Drop for Held {
     #[inline(always)]
     fn drop(&mut self) {
@@ -284,25 +410,7 @@ impl<M: FmuModel> Lease<M> {
     /// register increments it, so the pointer is refused from now on).
     pub fn free(self) {
         let this = ManuallyDrop::new(self);
-        let entry = this.held.entry;
-        let (instance, header) = {
-            let _slow = SLOW.lock().unwrap_or_else(PoisonError::into_inner);
-            // SAFETY: BUSY is ours and SLOW is held: no lease and no busy refusal reads the
-            // cells.
-            let taken = unsafe {
-                (
-                    std::mem::replace(&mut *entry.instance.get(), std::ptr::null_mut()),
-                    (*entry.header.get()).take(),
-                )
-            };
-            // Not live, not busy, no model.
-            entry.state.store(
-                this.held.held & !(LIVE | BUSY | MODEL_MASK),
-                Ordering::Release,
-            );
-            taken
-        };
-        drop(header);
+        let instance = release_entry(&this.held);
         // SAFETY: registered as M (checked in `Held::lease`), hence a Box<Instance<M>> from
         // `register`; the entry no longer points to it, so no other call can reach it.
         drop(unsafe { Box::from_raw(instance.cast::<Instance<M>>()) });
@@ -320,13 +428,13 @@ pub fn free<M: Tagged>(c: fmi2Component) {
             }
         }
         Err(Refusal::Unknown) => {}
-        Err(Refusal::Busy(header)) => refused_free(&header),
+        Err(Refusal::Busy(header)) => refused_free(&*header),
     }
 }
 
 /// The log line of an fmi2FreeInstance refused because another call is running.
 #[cold]
-pub fn refused_free(header: &Header) {
+pub fn refused_free(header: &dyn RefusalLog) {
     header.log_refusal(
         "fmi2FreeInstance: another call on this instance is running (FMI 2.0 forbids \
          concurrent calls on one instance); the instance was not freed",

@@ -13,15 +13,13 @@ use fmi::fmi3::binding::{
 use super::model_description::{ENUMERATIONS, EVENT_INDICATORS, TIME};
 use crate::fmi2::FmuModel;
 use crate::fmi2::model_api::Scalar;
+use crate::fmi2::registry::{RefusalLog, Registered};
 use crate::model::{Model, ModelError};
 use crate::model_description::{
     BaseType, Causality, GUID, LOG_CATEGORIES, STATES, VARIABLES, Variability, VariableInfo,
     Variables, variable_index,
 };
 use crate::state_format::{self, Fields, Value};
-
-/// Tells a live instance from a freed or foreign pointer.
-const MAGIC: u64 = 0x5143_4146_4d49_3330; // "QCAFMI30"
 
 /// The FMI standard recorded in serialized states: (major, minor).
 pub const STANDARD: [i64; 2] = [3, 0];
@@ -176,7 +174,6 @@ struct Snapshot {
 }
 
 pub struct Instance {
-    magic: u64,
     pub kind: Kind,
     pub name: String,
     pub resource_path: String,
@@ -189,6 +186,40 @@ pub struct Instance {
     pub event_mode_used: bool,
     terminate_requested: bool,
     snapshots: HashSet<usize>,
+}
+
+/// The FMI 3.0 instance is held by the same registry as FMI 2.0's (`crate::fmi2::registry`):
+/// an instance pointer is recognised by arithmetic, never read when freed or foreign, and a
+/// concurrent call is refused by the entry's busy bit. Its tag is distinct from the FMI 2.0
+/// models' (asserted in `crate::fmi3`).
+impl Registered for Instance {
+    const TAG: u8 = 3;
+}
+
+/// An instance's logger, copied for the registry's log lines of refused calls.
+pub struct RefusalLogger {
+    logger: fmi3LogMessageCallback,
+    environment: fmi3InstanceEnvironment,
+    name: String,
+}
+
+// SAFETY: written once, at instantiation, and only read afterwards. FMI 3.0 lets the FMU call
+// the importer's logMessage from whichever thread calls the FMU, with its environment pointer,
+// which the FMU only passes back.
+unsafe impl Send for RefusalLogger {}
+// SAFETY: as above; all access is by shared reference.
+unsafe impl Sync for RefusalLogger {}
+
+impl RefusalLog for RefusalLogger {
+    fn log_refusal(&self, message: &str) {
+        call_logger(
+            self.logger,
+            self.environment,
+            ERROR,
+            "logStatusError",
+            &format!("{message} ({})", self.name),
+        );
+    }
 }
 
 fn c_string(s: &str) -> CString {
@@ -232,7 +263,6 @@ impl Instance {
         event_mode_used: bool,
     ) -> Self {
         Instance {
-            magic: MAGIC,
             kind,
             name,
             resource_path,
@@ -247,26 +277,13 @@ impl Instance {
         }
     }
 
-    /// # Safety
-    /// `c` must be null or a pointer from an fmi3Instantiate function; a freed or foreign
-    /// pointer is detected only as far as its memory still reads as a wrong magic number.
-    pub unsafe fn from_instance<'a>(c: *mut std::ffi::c_void) -> Option<&'a mut Instance> {
-        if c.is_null() || !(c as usize).is_multiple_of(std::mem::align_of::<Instance>()) {
-            return None;
-        }
-        // SAFETY: non-null and aligned; the importer passes what fmi3Instantiate* returned.
-        let instance = unsafe { &mut *c.cast::<Instance>() };
-        (instance.magic == MAGIC).then_some(instance)
-    }
-
-    /// # Safety
-    /// As `from_instance`; `c` must not be used afterwards.
-    pub unsafe fn free(c: *mut std::ffi::c_void) {
-        // SAFETY: as documented.
-        if let Some(instance) = unsafe { Self::from_instance(c) } {
-            instance.magic = 0;
-            // SAFETY: the pointer came from Box::into_raw in fmi3Instantiate*.
-            drop(unsafe { Box::from_raw(c.cast::<Instance>()) });
+    /// Where a refused call on this instance is logged: its logger, reachable while another
+    /// thread uses the instance (see the registry).
+    pub fn refusal_log(&self) -> RefusalLogger {
+        RefusalLogger {
+            logger: self.logger,
+            environment: self.environment,
+            name: self.name.clone(),
         }
     }
 

@@ -36,6 +36,7 @@ use instance::{Type3, call_logger};
 
 use crate::c_args::{slice, slice_mut, string};
 use crate::fmi2::model_api::Scalar;
+use crate::fmi2::registry::{self, Refusal, Registered};
 use crate::model_description::GUID;
 use model_description::EVENT_INDICATORS;
 
@@ -49,11 +50,16 @@ fn guard(
     function: &'static str,
     body: impl FnOnce(&mut Instance) -> fmi3Status,
 ) -> fmi3Status {
-    // SAFETY: the importer passes the pointer an fmi3Instantiate* function returned (or
-    // null/garbage, which `from_instance` detects as far as a magic number allows).
-    let Some(instance) = (unsafe { Instance::from_instance(c) }) else {
-        return ERROR;
+    // The registry recognises the pointer by arithmetic (null, freed, foreign and FMI 2.0
+    // instances are refused unread) and takes the entry's busy bit for this call.
+    let lease = match registry::acquire(c) {
+        Ok(held) => match held.lease_as::<Instance>() {
+            Ok(lease) => lease,
+            Err(_) => return ERROR,
+        },
+        Err(refusal) => return refused(function, refusal),
     };
+    let instance = lease.instance();
     match catch_unwind(AssertUnwindSafe(|| {
         instance.log_call(function);
         body(instance)
@@ -64,6 +70,26 @@ fn guard(
         )),
     }
 }
+
+/// A call on a pointer the registry refused: a concurrent call is logged to the instance's
+/// logger; an unknown pointer has no logger to reach.
+#[cold]
+#[inline(never)]
+fn refused(function: &str, refusal: Refusal) -> fmi3Status {
+    if let Refusal::Busy(log) = refusal {
+        log.log_refusal(&format!(
+            "{function}: another call on this instance is running in another thread; FMI 3.0 \
+             forbids concurrent calls on one instance, so this one was refused and changed nothing"
+        ));
+    }
+    ERROR
+}
+
+// One tag per instance type the registry holds.
+const _: () = assert!(
+    <Instance as Registered>::TAG != <crate::model::Model as registry::Tagged>::TAG
+        && <Instance as Registered>::TAG != <crate::body::BodyModel as registry::Tagged>::TAG
+);
 
 /// Writes `value` through an output pointer; false if it is null.
 ///
@@ -156,7 +182,8 @@ unsafe fn instantiate(
         logging_on != 0,
         event_mode_used,
     );
-    Box::into_raw(Box::new(instance)).cast::<c_void>()
+    let log = std::sync::Arc::new(instance.refusal_log());
+    registry::register_as(instance, log, (function, "fmi3FreeInstance")).unwrap_or(ptr::null_mut())
 }
 
 /// # Safety
@@ -285,12 +312,21 @@ pub unsafe extern "C" fn fmi3InstantiateScheduledExecution(
 }
 
 /// # Safety
-/// `instance` null or from an fmi3Instantiate function, not freed yet.
+/// Any pointer: one the registry does not hold as a live FMI 3.0 instance (null, freed,
+/// foreign, an FMI 2.0 instance) is ignored unread.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi3FreeInstance(instance: fmi3Instance) {
-    let _ = catch_unwind(|| {
-        // SAFETY: as documented; the magic number is cleared so a second free is refused.
-        unsafe { Instance::free(instance) }
+    let _ = catch_unwind(|| match registry::acquire(instance) {
+        Ok(held) => {
+            if let Ok(lease) = held.lease_as::<Instance>() {
+                lease.free();
+            }
+        }
+        Err(Refusal::Busy(log)) => log.log_refusal(
+            "fmi3FreeInstance: another call on this instance is running (FMI 3.0 forbids \
+             concurrent calls on one instance); the instance was not freed",
+        ),
+        Err(Refusal::Unknown) => {}
     });
 }
 

@@ -9,6 +9,7 @@ import ctypes
 import os
 import shutil
 import tempfile
+import threading
 from ctypes import byref, c_bool, c_double, c_int32, c_size_t, c_uint8, c_uint32, c_void_p
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3LogMessageCallback
 from fmpy.validation import validate_fmu
 
-from conftest import FMU_PATH
+from conftest import FMU_PATH, Logger
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 FMU3_PATH = Path(os.environ.get("QCAR_FMU3", FMU_PATH.parent / "fmi3" / FMU_PATH.name))
@@ -534,3 +535,113 @@ def test_model_exchange_state_machine(md3, unzip3, vr3):
     fmu.enterEventMode()
     fmu.terminate()
     fmu.freeInstance()
+
+
+class HoldingLog(Log):
+    """A logMessage that can stop a call inside the FMU: when `hold` is set, the first logCalls
+    message blocks (outside the GIL) until `release` is set, after setting `inside`."""
+
+    def __init__(self):
+        super().__init__()
+        self.hold, self.inside, self.release = threading.Event(), threading.Event(), threading.Event()
+
+    def __call__(self, env, status, category, message):
+        super().__call__(env, status, category, message)
+        if self.hold.is_set() and category == b"logCalls":
+            self.hold.clear()
+            self.inside.set()
+            self.release.wait(10.0)
+
+
+def instantiate3(lib, md3, log):
+    """A raw Co-Simulation instance; keeps the callback alive on the log."""
+    log.callback = fmi3LogMessageCallback(log)
+    args = [b"trust", md3.guid.encode(), None] + [c_bool(False)] * 4 + [None, c_size_t(0), None, log.callback, None]
+    return lib.fmi3InstantiateCoSimulation(*args)
+
+
+def test_fmi3_freed_foreign_shifted_and_fmi2_pointers_are_refused_unread(lib, md3, md, vr3):
+    """As FMI 2.0 (issue 13): the FMI 3.0 instance is held by the same registry, so a pointer
+    that is not a live FMI 3.0 instance is refused without being read or written."""
+    lib.fmi3Terminate.argtypes = [c_void_p]
+    log = Log()
+    c = instantiate3(lib, md3, log)
+    assert c
+    vr = (c_uint32 * 1)(vr3["m_s"])
+    value = floats(1)
+
+    def get(p):
+        return lib.fmi3GetFloat64(p, vr, 1, value, 1)
+
+    outs = [c_uint8(), c_uint8(), c_uint8(), c_double()]
+    try:
+        assert lib.fmi3SetInt32(c, (c_uint32 * 1)(vr3["roadSource"]), 1, (c_int32 * 1)(2), 1) == OK
+        assert lib.fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 0, 0.0) == OK
+        assert get(c) == OK, log.text()
+        garbage = (ctypes.c_ubyte * 4096)(*([0xA5] * 4096))
+        for p in [c + 8, ctypes.addressof(garbage), 12345678]:
+            assert get(p) == ERROR
+            assert lib.fmi3DoStep(p, 0.0, 0.1, 0, *[byref(o) for o in outs]) == ERROR
+            assert lib.fmi3Terminate(p) == ERROR
+        lib.fmi3FreeInstance(ctypes.addressof(garbage))
+        assert all(b == 0xA5 for b in garbage), "the FMU wrote through a foreign pointer"
+        # An FMI 2.0 instance of the same binary is not an FMI 3.0 instance.
+        lib.fmi2Instantiate.restype = c_void_p
+        lib.fmi2Instantiate.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p, c_void_p]
+        lib.fmi2Instantiate.argtypes += [ctypes.c_int, ctypes.c_int]
+        lib.fmi2FreeInstance.argtypes = [c_void_p]
+        fmi2_log = Logger()
+        fmi2 = lib.fmi2Instantiate(b"two", 1, md.guid.encode(), b"", ctypes.addressof(fmi2_log.callbacks), 0, 0)
+        assert fmi2
+        assert get(fmi2) == ERROR
+        lib.fmi3FreeInstance(fmi2)
+        lib.fmi2FreeInstance.restype = None
+        lib.fmi2SetReal.argtypes = [c_void_p, c_void_p, c_size_t, c_void_p]
+        mass = (c_double * 1)(4871.0)
+        assert lib.fmi2SetReal(fmi2, vr, 1, mass) == OK, "fmi3FreeInstance freed an FMI 2.0 instance"
+        assert lib.fmi2SetReal(c, vr, 1, mass) == ERROR, "an FMI 3.0 instance taken for an FMI 2.0 one"
+        lib.fmi2FreeInstance(fmi2)
+        # A freed FMI 3.0 instance: every call refused, a second free does nothing.
+        other = instantiate3(lib, md3, Log())
+        lib.fmi3FreeInstance(other)
+        assert get(other) == ERROR
+        assert lib.fmi3DoStep(other, 0.0, 0.1, 0, *[byref(o) for o in outs]) == ERROR
+        lib.fmi3FreeInstance(other)
+        # The live instance was not disturbed.
+        assert get(c) == OK and value[0] == 4871.0
+    finally:
+        lib.fmi3FreeInstance(c)
+
+
+def test_fmi3_a_second_thread_is_refused_while_a_call_runs(lib, md3, vr3):
+    log = HoldingLog()
+    c = instantiate3(lib, md3, log)
+    assert c
+    lib.fmi3SetDebugLogging.argtypes = [c_void_p, c_bool, c_size_t, c_void_p]
+    category = (ctypes.c_char_p * 1)(b"logCalls")
+    outs = [c_uint8(), c_uint8(), c_uint8(), c_double()]
+    try:
+        assert lib.fmi3SetDebugLogging(c, c_bool(True), 1, category) == OK
+        assert lib.fmi3SetInt32(c, (c_uint32 * 1)(vr3["roadSource"]), 1, (c_int32 * 1)(2), 1) == OK
+        assert lib.fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 0, 0.0) == OK
+        assert lib.fmi3ExitInitializationMode(c) == OK
+        log.hold.set()
+        result = {}
+        value = floats(1)
+        vr = (c_uint32 * 1)(vr3["z_s"])
+        holder = threading.Thread(target=lambda: result.update(status=lib.fmi3GetFloat64(c, vr, 1, value, 1)))
+        holder.start()  # stops inside fmi3GetFloat64, in its logCalls message
+        assert log.inside.wait(10.0)
+        # Meanwhile, from this thread: refused, and the instance is not freed under the call.
+        assert lib.fmi3DoStep(c, 0.0, 0.005, 0, *[byref(o) for o in outs]) == ERROR
+        lib.fmi3FreeInstance(c)
+        log.release.set()
+        holder.join(10.0)
+        assert result["status"] == OK
+        text = log.text()
+        assert "fmi3DoStep: another call on this instance is running in another thread" in text
+        assert "fmi3FreeInstance: another call on this instance is running" in text
+        # Nothing of the refused calls took effect: the instance steps on from t = 0.
+        assert lib.fmi3DoStep(c, 0.0, 0.005, 0, *[byref(o) for o in outs]) == OK
+    finally:
+        lib.fmi3FreeInstance(c)
