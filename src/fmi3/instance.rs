@@ -185,6 +185,9 @@ pub struct Instance {
     /// Co-Simulation: the importer asked for Event Mode (fmi3InstantiateCoSimulation).
     pub event_mode_used: bool,
     terminate_requested: bool,
+    /// Co-Simulation: an input was set since the outputs were last computed; they are
+    /// recomputed when next read (as FMI 2.0's `Instance::outputs_stale`).
+    outputs_stale: bool,
     snapshots: HashSet<usize>,
 }
 
@@ -273,6 +276,7 @@ impl Instance {
             model: Model::new(),
             event_mode_used,
             terminate_requested: false,
+            outputs_stale: false,
             snapshots: HashSet::new(),
         }
     }
@@ -414,6 +418,25 @@ impl Instance {
         self.model = Model::new();
         self.state = State::Instantiated;
         self.terminate_requested = false;
+        self.outputs_stale = false;
+    }
+
+    /// Recomputes the outputs if an input was set since they were (`outputs_stale`); false,
+    /// with the model's reason logged, if the inputs leave it no valid outputs.
+    #[inline(always)]
+    fn refresh_stale_outputs(&mut self, function: &str) -> bool {
+        !self.outputs_stale || self.refresh_now(function)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn refresh_now(&mut self, function: &str) -> bool {
+        if let Err(e) = self.model.refresh_outputs() {
+            self.error(&format!("{function}: {e}"));
+            return false;
+        }
+        self.outputs_stale = false;
+        true
     }
 
     /// Initializes the model if a parameter changed since the last time; logs the notes.
@@ -498,6 +521,9 @@ impl Instance {
         let (Some(vrs), Some(values)) = (vrs, values) else {
             return self.get_values(FUNCTION, Type3::Float64, None, None::<&mut [f64]>, real);
         };
+        if !self.refresh_stale_outputs(FUNCTION) {
+            return ERROR;
+        }
         if matches!(
             self.state,
             State::StepMode | State::Terminated | State::Error
@@ -523,7 +549,7 @@ impl Instance {
         values: Option<&mut [T]>,
         convert: impl Fn(Scalar) -> Option<T>,
     ) -> fmi3Status {
-        if !self.allow(function, State::GET_VALUES) {
+        if !self.allow(function, State::GET_VALUES) || !self.refresh_stale_outputs(function) {
             return ERROR;
         }
         let (Some(vrs), Some(values)) = (vrs, values) else {
@@ -667,6 +693,9 @@ impl Instance {
                     if !self.ensure_initialized(function) {
                         return ERROR;
                     }
+                } else if self.kind == Kind::CoSimulation {
+                    // Recomputed when next read: most sets are followed by a step.
+                    self.outputs_stale = true;
                 } else if let Err(e) = self.model.refresh_outputs() {
                     return self.error(&format!("{function}: {e}"));
                 }
@@ -692,7 +721,12 @@ impl Instance {
         }
         // The model checks the communication point (an absolute tolerance tied to the
         // substep), the work of one call and the clock's resolution.
-        match self.model.do_step_at(current, h) {
+        let result = self.model.do_step_at(current, h);
+        // A step that ran (or was cut by a Discard) left the outputs at its end.
+        if matches!(result, Ok(_) | Err(ModelError::Discard { .. })) {
+            self.outputs_stale = false;
+        }
+        match result {
             Ok(substeps) => {
                 if self.is_enabled("logSolver") {
                     self.log_step(current, h, substeps);
@@ -832,6 +866,7 @@ impl Instance {
             self.error(&format!("{function}: {e}"));
             return false;
         }
+        self.outputs_stale = false;
         true
     }
 
@@ -906,6 +941,10 @@ impl Instance {
     }
 
     pub fn get_fmu_state(&mut self, slot: &mut fmi3FMUState) -> fmi3Status {
+        // A snapshot's outputs are those of its state and inputs.
+        if !self.refresh_stale_outputs("fmi3GetFMUState") {
+            return ERROR;
+        }
         let snapshot = self.take_snapshot();
         if slot.is_null() {
             *slot = self.keep(snapshot);
@@ -937,6 +976,7 @@ impl Instance {
                 self.model = model;
                 self.state = fmi_state;
                 self.terminate_requested = terminate;
+                self.outputs_stale = false;
                 OK
             }
             None => self.error("fmi3SetFMUState: FMUState is null or not a state of this instance"),

@@ -645,3 +645,47 @@ def test_fmi3_a_second_thread_is_refused_while_a_call_runs(lib, md3, vr3):
         assert lib.fmi3DoStep(c, 0.0, 0.005, 0, *[byref(o) for o in outs]) == OK
     finally:
         lib.fmi3FreeInstance(c)
+
+
+def test_fmi3_outputs_follow_an_input_set_when_they_are_read(lib, md3, vr3):
+    """Co-Simulation: fmi3SetFloat64 of an input leaves the outputs to be recomputed when next
+    read (as FMI 2.0): a read right after the set gives the road and the tyre force of eq. 3 at
+    the new input bit for bit; an input that leaves no finite outputs is refused at the read,
+    with the model's reason, and its step is discarded."""
+    log = Log()
+    c = instantiate3(lib, md3, log)
+    assert c
+    outs = [c_uint8(), c_uint8(), c_uint8(), c_double()]
+
+    def set_(name, v):
+        return lib.fmi3SetFloat64(c, (c_uint32 * 1)(vr3[name]), 1, (c_double * 1)(v), 1)
+
+    def get(name):
+        out = floats(1)
+        status = lib.fmi3GetFloat64(c, (c_uint32 * 1)(vr3[name]), 1, out, 1)
+        return status, out[0]
+
+    def value(name):
+        status, v = get(name)
+        assert status == OK, log.text()
+        return v
+
+    try:
+        assert lib.fmi3SetInt32(c, (c_uint32 * 1)(vr3["roadSource"]), 1, (c_int32 * 1)(2), 1) == OK
+        assert lib.fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 0, 0.0) == OK
+        assert lib.fmi3ExitInitializationMode(c) == OK
+        assert lib.fmi3DoStep(c, 0.0, 0.01, 0, *[byref(o) for o in outs]) == OK
+        k_t, c_t, z_u, vz_u = (value(n) for n in ("k_t", "c_t", "z_u", "vz_u"))
+        for q, dq in [(0.02, 0.0), (-0.01, 0.3)]:
+            assert set_("q_in", q) == OK and set_("dq_in", dq) == OK
+            assert value("q") == q and value("dq") == dq
+            assert value("F_t") == k_t * (q - z_u) + c_t * (dq - vz_u)
+        for q in [0.5, -0.5, 0.005]:
+            assert set_("q_in", q) == OK
+        assert value("q") == 0.005
+        assert set_("q_in", 1e306) == OK
+        assert get("a_u")[0] != OK
+        assert "not finite" in log.text()
+        assert lib.fmi3DoStep(c, 0.01, 0.01, 0, *[byref(o) for o in outs]) != OK
+    finally:
+        lib.fmi3FreeInstance(c)
