@@ -48,6 +48,9 @@ struct Snapshot<M> {
     terminate_requested: bool,
 }
 
+/// Most inputs one fmi2SetXXX call writes in place ([`Instance::set_inputs_in_place`]).
+const IN_PLACE_INPUTS: usize = 8;
+
 pub struct Instance<M: FmuModel> {
     pub header: Arc<Header>,
     /// The header's kind, here too: every call's state check reads it.
@@ -415,6 +418,15 @@ impl<M: FmuModel> Instance<M> {
         let (Some(vrs), Some(values)) = (vrs, values) else {
             refuse!("vr or value is a null pointer while nvr > 0");
         };
+        // An importer's every step: a few inputs between two steps of a Co-Simulation.
+        if self.state == State::StepComplete
+            && vrs.len() <= IN_PLACE_INPUTS
+            && vrs.iter().all(|&vr| {
+                Self::lookup(base, vr).is_ok_and(|info| info.causality == Causality::Input)
+            })
+        {
+            return self.set_inputs_in_place(call, base, vrs, values, convert);
+        }
         let mut updated = self.model.variables().clone();
         let mut parameters_changed = false;
         // Continuous-Time Mode: states go into the state vector (condition 5 of the ME table).
@@ -456,6 +468,48 @@ impl<M: FmuModel> Instance<M> {
             _ if self.kind == Kind::CoSimulation => self.outputs_stale = true,
             _ => self.model.refresh_outputs()?,
         }
+        Ok(())
+    }
+
+    /// [`Self::set_values`] of inputs only, in Co-Simulation between steps: each value is
+    /// written in place and the ones already written are put back if a later one is refused,
+    /// instead of writing into a copy of all the variables (all or nothing either way). An
+    /// input's old value is its field's (inputs are no states), and it was accepted when it
+    /// was set, so putting it back cannot fail.
+    fn set_inputs_in_place<T: Copy>(
+        &mut self,
+        call: Call,
+        base: BaseType,
+        vrs: &[u32],
+        values: &[T],
+        convert: impl Fn(&VariableInfo, T) -> Result<Scalar, Error>,
+    ) -> Result<(), Error> {
+        let mut undo = [None; IN_PLACE_INPUTS];
+        let mut result = Ok(());
+        for ((&vr, &value), slot) in vrs.iter().zip(values).zip(undo.iter_mut()) {
+            let written = Self::lookup(base, vr).and_then(|info| {
+                self.check_settable(call, info)?;
+                let value = convert(info, value)?;
+                let old = self.model.read(info)?;
+                M::write(self.model.variables_mut(), info, value)?;
+                Ok((info, old))
+            });
+            match written {
+                Ok(entry) => *slot = Some(entry),
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            }
+        }
+        if result.is_err() {
+            for (info, old) in undo.iter().rev().flatten() {
+                let _ = M::write(self.model.variables_mut(), info, *old);
+            }
+            return result;
+        }
+        // Co-Simulation: the outputs when next read (`outputs_stale`).
+        self.outputs_stale = true;
         Ok(())
     }
 

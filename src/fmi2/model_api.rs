@@ -47,6 +47,9 @@ pub trait FmuModel: Clone + Send + 'static {
     fn new() -> Self;
 
     fn variables(&self) -> &Self::Variables;
+    /// The variables to write inputs into in place (the layer undoes them if a later value of
+    /// the same call is refused).
+    fn variables_mut(&mut self) -> &mut Self::Variables;
     /// Commits variables written by [`Self::write`] (the layer then invalidates or refreshes).
     fn set_variables(&mut self, variables: Self::Variables);
     /// Writes one value into `variables` after checking it (range, enumeration items, finite);

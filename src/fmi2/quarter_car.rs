@@ -141,6 +141,10 @@ impl FmuModel for Model {
         &self.variables
     }
 
+    fn variables_mut(&mut self) -> &mut Variables {
+        &mut self.variables
+    }
+
     fn set_variables(&mut self, variables: Variables) {
         self.variables = variables;
     }

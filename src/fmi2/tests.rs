@@ -1325,3 +1325,38 @@ fn outputs_follow_an_input_set_when_they_are_read() {
     assert!(car.text().contains("not finite"), "{}", car.text());
     assert_ne!(unsafe { fmi2DoStep(car.c, 0.01, 0.01, 1) }, OK);
 }
+
+/// fmi2SetReal of inputs between steps writes in place, all or nothing: a refused value puts
+/// back the ones of the same call written before it; a parameter among them takes the general
+/// path, also all or nothing.
+#[test]
+fn a_refused_input_leaves_every_input_of_the_call_as_it_was() {
+    let car = Fmu::external(Kind::CoSimulation);
+    car.exit();
+    assert_eq!(unsafe { fmi2DoStep(car.c, 0.0, 0.01, 1) }, OK);
+    assert_eq!(car.set_real(vr::q_in, 0.01), OK);
+    assert_eq!(car.set_real(vr::dq_in, 0.1), OK);
+    let set = |vrs: &[u32], values: &[f64]| unsafe {
+        fmi2SetReal(car.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
+    };
+    for (vrs, values) in [
+        (&[vr::q_in, vr::dq_in][..], &[0.05, f64::NAN][..]),
+        (
+            &[vr::q_in, vr::dq_in, vr::F_act],
+            &[0.05, 0.2, f64::INFINITY],
+        ),
+        (&[vr::q_in, vr::m_s], &[0.05, 1.0]),
+        (&[vr::q_in, 100_000], &[0.05, 1.0]),
+    ] {
+        car.clear();
+        assert_eq!(set(vrs, values), ERROR);
+        assert!(!car.text().is_empty());
+        assert_eq!(car.get_real(vr::q_in), (OK, 0.01));
+        assert_eq!(car.get_real(vr::dq_in), (OK, 0.1));
+        assert_eq!(car.get_real(vr::F_act), (OK, 0.0));
+        assert_eq!(car.get_real(vr::q), (OK, 0.01));
+    }
+    assert_eq!(set(&[vr::q_in, vr::dq_in], &[0.05, 0.2]), OK);
+    assert_eq!(car.get_real(vr::q), (OK, 0.05));
+    assert_eq!(car.get_real(vr::dq), (OK, 0.2));
+}
