@@ -60,10 +60,12 @@ pub struct Instance<M: FmuModel> {
     pub state: State,
     pub model: M,
     terminate_requested: bool,
-    /// Co-Simulation: an input was set since the outputs were last computed. They are
-    /// recomputed when next read ([`Self::refresh_stale_outputs`]) rather than at every
-    /// fmi2SetReal: an importer sets its inputs every step, and a doStep computes the outputs
-    /// anyway, so most sets are never read before the next step.
+    /// Co-Simulation: an input was set, or a step left the outputs to the first read
+    /// ([`FmuModel::outputs_pending`]), since the outputs were last computed. They are
+    /// computed when next read ([`Self::refresh_stale_outputs`]) rather than at every
+    /// fmi2SetReal or fmi2DoStep: an importer sets its inputs every step, and most steps of a
+    /// sweep or a co-simulation read no output (or one, after the step), so most sets and
+    /// steps would compute outputs nobody reads.
     outputs_stale: bool,
     /// Addresses of the FMU states this instance handed out and has not freed.
     snapshots: HashSet<usize>,
@@ -193,9 +195,10 @@ impl<M: FmuModel> Instance<M> {
         self.outputs_stale = false;
     }
 
-    /// Recomputes the outputs if an input was set since they were (see `outputs_stale`):
-    /// before anything reads them or takes them into an FMU state. The model's error, if the
-    /// inputs leave it no valid outputs, is the reader's (as it was fmi2SetReal's).
+    /// Recomputes the outputs if an input was set or a step ran since they were (see
+    /// `outputs_stale`): before anything reads them or takes them into an FMU state. The
+    /// model's error, if the inputs leave it no valid outputs, is the reader's (as it was
+    /// fmi2SetReal's).
     #[inline(always)]
     fn refresh_stale_outputs(&mut self) -> Result<(), Error> {
         if self.outputs_stale {
@@ -204,7 +207,7 @@ impl<M: FmuModel> Instance<M> {
         Ok(())
     }
 
-    #[cold]
+    // Out of line: the readers' loops stay small (it runs once per read after a step).
     #[inline(never)]
     fn refresh_now(&mut self) -> Result<(), Error> {
         self.model.refresh_outputs()?;
@@ -465,7 +468,10 @@ impl<M: FmuModel> Instance<M> {
                 self.ensure_initialized()?;
             }
             // Co-Simulation: when next read (`outputs_stale`).
-            _ if self.kind == Kind::CoSimulation => self.outputs_stale = true,
+            _ if self.kind == Kind::CoSimulation => {
+                self.model.inputs_set();
+                self.outputs_stale = true;
+            }
             _ => self.model.refresh_outputs()?,
         }
         Ok(())
@@ -509,6 +515,7 @@ impl<M: FmuModel> Instance<M> {
             return result;
         }
         // Co-Simulation: the outputs when next read (`outputs_stale`).
+        self.model.inputs_set();
         self.outputs_stale = true;
         Ok(())
     }
@@ -548,9 +555,10 @@ impl<M: FmuModel> Instance<M> {
             return Err(invalid_step(h));
         }
         let result = self.model.do_step(current, h);
-        // A step that ran (or was cut by a Discard) left the outputs at its end.
+        // A step that ran (or was cut by a Discard) left the outputs at its end, or to the
+        // first read.
         if !matches!(result, Err(Error::Refused(_))) {
-            self.outputs_stale = false;
+            self.outputs_stale = self.model.outputs_pending();
         }
         match result {
             Ok(substeps) => {

@@ -76,14 +76,24 @@ pub trait FmuModel: Clone + Send + 'static {
     /// Forgets the initialization (a parameter changed).
     fn invalidate(&mut self);
     fn time(&self) -> f64;
-    /// Recomputes the outputs at the current state (inputs changed).
+    /// Recomputes the outputs at the current state (inputs changed, or a step left them).
     fn refresh_outputs(&mut self) -> Result<(), Error>;
+    /// The last [`Self::do_step`] left the outputs to [`Self::refresh_outputs`], which the
+    /// layer calls before anything reads them. A model that stores them in the step says no.
+    #[inline(always)]
+    fn outputs_pending(&self) -> bool {
+        false
+    }
+    /// An input was set (and kept) since the last step: a refresh makes the outputs of the
+    /// inputs now, not of the step's end.
+    #[inline(always)]
+    fn inputs_set(&mut self) {}
 
     /// Co-Simulation: one communication step of `h` from `current` (which must be the
     /// model's time within the model's tolerance; `h` is finite and > 0). Returns the number
     /// of solver substeps it took, for the solver log (a count, not a text: formatting a note
     /// on every step cost more than the step itself); a Discard message says where the step
-    /// was cut.
+    /// was cut. It may leave the outputs to the first read ([`Self::outputs_pending`]).
     fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error>;
     /// Co-Simulation: the `order`-th time derivatives of inputs over the next step, all or none.
     fn set_input_derivatives(

@@ -283,11 +283,22 @@ impl FmuModel for Model {
         Ok(Model::refresh_outputs(self)?)
     }
 
+    #[inline(always)]
+    fn outputs_pending(&self) -> bool {
+        Model::outputs_pending(self)
+    }
+
+    #[inline(always)]
+    fn inputs_set(&mut self) {
+        Model::inputs_set(self);
+    }
+
     #[inline]
     fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error> {
         // The model checks the communication point (an absolute tolerance tied to the
-        // substep), the work of one call and the clock's resolution.
-        step_result(Model::do_step_at(self, current, h))
+        // substep), the work of one call and the clock's resolution. The outputs wait for the
+        // first read (most steps of a sweep read none).
+        step_result(Model::do_step_leaving_outputs(self, current, h))
     }
 
     fn set_input_derivatives(

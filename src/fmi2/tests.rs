@@ -1229,6 +1229,13 @@ fn fast_reads_agree_with_read<M: registry::Tagged>(c: fmi2Component) {
         .iter()
         .filter(|i| i.base_type == BaseType::Real)
         .collect();
+    // A read brings outputs a step left to the first read up to date (`outputs_stale`);
+    // `read` below is the model's, underneath that.
+    let mut first = f64::NAN;
+    assert_eq!(
+        unsafe { fmi2GetReal(c, &reals[0].value_reference, 1, &mut first) },
+        OK
+    );
     let expected: Vec<f64> = {
         let lease = registry::lease::<M>(c).ok().unwrap();
         let model = &lease.instance().model;

@@ -185,8 +185,9 @@ pub struct Instance {
     /// Co-Simulation: the importer asked for Event Mode (fmi3InstantiateCoSimulation).
     pub event_mode_used: bool,
     terminate_requested: bool,
-    /// Co-Simulation: an input was set since the outputs were last computed; they are
-    /// recomputed when next read (as FMI 2.0's `Instance::outputs_stale`).
+    /// Co-Simulation: an input was set, or a step left the outputs to the first read
+    /// (`Model::outputs_pending`), since the outputs were last computed; they are computed
+    /// when next read (as FMI 2.0's `Instance::outputs_stale`).
     outputs_stale: bool,
     snapshots: HashSet<usize>,
 }
@@ -428,7 +429,7 @@ impl Instance {
         !self.outputs_stale || self.refresh_now(function)
     }
 
-    #[cold]
+    // Out of line: the readers stay small (it runs once per read after a step).
     #[inline(never)]
     fn refresh_now(&mut self, function: &str) -> bool {
         if let Err(e) = self.model.refresh_outputs() {
@@ -695,6 +696,7 @@ impl Instance {
                     }
                 } else if self.kind == Kind::CoSimulation {
                     // Recomputed when next read: most sets are followed by a step.
+                    self.model.inputs_set();
                     self.outputs_stale = true;
                 } else if let Err(e) = self.model.refresh_outputs() {
                     return self.error(&format!("{function}: {e}"));
@@ -721,10 +723,11 @@ impl Instance {
         }
         // The model checks the communication point (an absolute tolerance tied to the
         // substep), the work of one call and the clock's resolution.
-        let result = self.model.do_step_at(current, h);
-        // A step that ran (or was cut by a Discard) left the outputs at its end.
+        let result = self.model.do_step_leaving_outputs(current, h);
+        // A step that ran (or was cut by a Discard) left the outputs at its end, or to the
+        // first read (`outputs_stale`).
         if matches!(result, Ok(_) | Err(ModelError::Discard { .. })) {
-            self.outputs_stale = false;
+            self.outputs_stale = self.model.outputs_pending();
         }
         match result {
             Ok(substeps) => {

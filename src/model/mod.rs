@@ -143,6 +143,10 @@ pub struct Model {
     /// Fixed at initialization; shared (not copied) by FMU-state snapshots.
     config: Option<Arc<Config>>,
     sim: Simulation,
+    /// The last step left the outputs to the first read ([`Self::do_step_leaving_outputs`]):
+    /// `variables.outputs` are those before it until [`Self::refresh_outputs`] makes them from
+    /// the step's end (the cached evaluation, made with the step's inputs).
+    outputs_after_step: bool,
 }
 
 impl Default for Model {
@@ -161,6 +165,7 @@ impl Model {
             clock: 0.0,
             config: None,
             sim: Simulation::at_rest(0.0, state::State::zeros()),
+            outputs_after_step: false,
         }
     }
 
@@ -258,6 +263,35 @@ impl Model {
     /// FMU's time to within the communication-point tolerance (absolute, a fraction
     /// [`COMMUNICATION_TOLERANCE_FRACTION`] of the substep). Returns the number of substeps.
     pub fn do_step_at(&mut self, current: f64, h: f64) -> Result<usize, ModelError> {
+        self.step_at(current, h, false)
+    }
+
+    /// [`Self::do_step_at`] that leaves the outputs to the first read after it (the FMI
+    /// layers' doStep: most steps of a sweep or a co-simulation read no output, or one): the
+    /// caller must call [`Self::refresh_outputs`] before anything reads `variables.outputs`
+    /// while [`Self::outputs_pending`]. A step that ends on an exponential substep leaves them
+    /// (its substeps checked every value the outputs are made of, so they are finite); any
+    /// other step, and a Discard, computes them as before.
+    #[inline]
+    pub fn do_step_leaving_outputs(&mut self, current: f64, h: f64) -> Result<usize, ModelError> {
+        self.step_at(current, h, true)
+    }
+
+    /// The outputs wait for [`Self::refresh_outputs`] (see [`Self::do_step_leaving_outputs`]).
+    #[inline(always)]
+    pub fn outputs_pending(&self) -> bool {
+        self.outputs_after_step
+    }
+
+    /// An input was set since the last step: the outputs follow the inputs now, not the
+    /// step's (which may have extrapolated them by their derivatives).
+    #[inline(always)]
+    pub fn inputs_set(&mut self) {
+        self.outputs_after_step = false;
+    }
+
+    #[inline(always)]
+    fn step_at(&mut self, current: f64, h: f64, leave_outputs: bool) -> Result<usize, ModelError> {
         let cfg = self.config()?;
         let tolerance = cfg.communication_tolerance();
         let t = self.time();
@@ -274,12 +308,17 @@ impl Model {
                 "communicationStepSize = {h} s is invalid: it must be finite and > 0"
             )));
         }
-        self.do_step_to(current + h)
+        self.step_to(current + h, leave_outputs)
     }
 
     /// Advances to `t_end` (the importer's communication point, so that its clock and ours do
     /// not drift apart by rounding). Returns the number of substeps taken.
     pub fn do_step_to(&mut self, t_end: f64) -> Result<usize, ModelError> {
+        self.step_to(t_end, false)
+    }
+
+    #[inline(always)]
+    fn step_to(&mut self, t_end: f64, leave_outputs: bool) -> Result<usize, ModelError> {
         let cfg = self.config()?;
         let elapsed_end = self.elapsed_at(t_end);
         let span = elapsed_end - self.sim.time;
@@ -301,7 +340,7 @@ impl Model {
         }
         config::check_clock(cfg, t_end, "the communication point")
             .map_err(ModelError::InvalidCall)?;
-        let result = self.advance_to(elapsed_end);
+        let result = self.advance_to(elapsed_end, leave_outputs);
         // Where the step ended: the importer's point, or where a Discard cut it.
         self.clock = if result.is_ok() {
             t_end
@@ -328,16 +367,21 @@ impl Model {
         elapsed
     }
 
-    /// Integrates to `elapsed_end` s since the start and updates the outputs.
+    /// Integrates to `elapsed_end` s since the start and updates the outputs (or leaves them
+    /// to the first read, `leave_outputs`, where the step's end allows).
     #[cfg(not(feature = "trivial-model"))]
-    fn advance_to(&mut self, elapsed_end: f64) -> Result<usize, ModelError> {
+    fn advance_to(&mut self, elapsed_end: f64, leave_outputs: bool) -> Result<usize, ModelError> {
         let cfg = self.config.as_deref().ok_or(ModelError::NotInitialized)?;
         let external = self.external_inputs(self.sim.time);
         // A corner module's body states start the step where the body model says.
         self.sim.follow_body(cfg, &external);
         let result = self.sim.advance(cfg, elapsed_end, &external);
         self.sim.follow_body(cfg, &external);
+        self.outputs_after_step = leave_outputs && result.is_ok() && outputs::can_wait(&self.sim);
         let result = result.and_then(|substeps| {
+            if self.outputs_after_step {
+                return Ok(substeps);
+            }
             outputs::update_after_step(cfg, &self.sim, &external, &mut self.variables)
                 .map(|()| substeps)
         });
@@ -415,11 +459,18 @@ impl Model {
     /// Recomputes the outputs at the current state, e.g. after inputs changed at a
     /// communication point (F_t, a_u, q, dq depend on q_in and dq_in directly, F_body and a_u
     /// on z_body, vz_body and F_act).
+    /// After [`Self::do_step_leaving_outputs`] (and no input set since), the outputs of the
+    /// step's end, as that step would have stored them.
     pub fn refresh_outputs(&mut self) -> Result<(), ModelError> {
         let external = self.external_inputs(self.sim.time);
         let cfg = self.config.as_deref().ok_or(ModelError::NotInitialized)?;
-        outputs::update(cfg, &self.sim, &external, &mut self.variables)
-            .map_err(|e| self.absolute_error(e))
+        let result = if self.outputs_after_step {
+            outputs::update_after_step(cfg, &self.sim, &external, &mut self.variables)
+        } else {
+            outputs::update(cfg, &self.sim, &external, &mut self.variables)
+        };
+        self.outputs_after_step = false;
+        result.map_err(|e| self.absolute_error(e))
     }
 
     /// Takes every substep by classical RK4 over the whole ODE, the integrator before the

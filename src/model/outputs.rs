@@ -84,6 +84,16 @@ pub(super) fn update_after_step(
     }
 }
 
+/// Whether the outputs at `sim`'s end may wait for the first read: the exponential
+/// integrator's substep ended there, and it refused (Discard) any end at which a value the
+/// outputs are made of was not finite; [`update_after_step`] then makes them from its end
+/// data alone. An RK4 end is computed at once (its spring state is evaluated again, which may
+/// fail).
+#[inline(always)]
+pub(super) fn can_wait(sim: &Simulation) -> bool {
+    matches!(&sim.cache, Some(Evaluation { time, end: End::Exponential { .. }, .. }) if *time == sim.time)
+}
+
 fn discard(e: AirSpringError, time: f64) -> ModelError {
     ModelError::Discard {
         message: e.to_string(),

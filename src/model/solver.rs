@@ -339,16 +339,22 @@ fn exponential_substep<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
             }
         }
     }
-    // One sum: an infinity or NaN anywhere makes it non-finite.
-    // A balanced tree, not a running sum (a chain of 17 dependent additions).
-    let sum = (((m1[0] + m1[1]) + (m1[2] + m1[3])) + ((x1[0] + x1[1]) + (x1[2] + x1[3])))
-        + (((x1[4] + x1[5]) + (x1[6] + x1[7])) + ((gain[0] + gain[1]) + (gain[2] + gain[3])))
-        + ((gain[4] + y[INT_AW2]) + (y[INT_AW4] + (y[INT_FT2] + y[INT_Z2])));
+    // One sum: an infinity or NaN anywhere makes it non-finite. It holds the end's state and
+    // every instantaneous value the outputs are made of (the spring's are the law's, which
+    // checks them), so that outputs made from this end are finite and may wait for the
+    // first read (`outputs::can_wait`).
+    // A balanced tree, not a running sum (a chain of 23 dependent additions).
+    let stroke1 = m1[0] - m1[2];
+    let sum = ((((m1[0] + m1[1]) + (m1[2] + m1[3])) + ((x1[0] + x1[1]) + (x1[2] + x1[3])))
+        + (((x1[4] + x1[5]) + (x1[6] + x1[7])) + ((gain[0] + gain[1]) + (gain[2] + gain[3]))))
+        + ((((gain[4] + y[INT_AW2]) + (y[INT_AW4] + (y[INT_FT2] + y[INT_Z2])))
+            + ((p1.a_s + p1.a_u) + (p1.tyre.dynamic + p1.body_force)))
+            + ((p1.a_w + stroke1) + (road1.q + road1.dq)));
     if !sum.is_finite() {
         return Err(non_finite(t));
     }
     if p1.spring.stiffness > cfg.k_air_limit {
-        return Err(stiffened(cfg, m1[0] - m1[2], p1.spring.stiffness, t));
+        return Err(stiffened(cfg, stroke1, p1.spring.stiffness, t));
     }
     y[Z_S] = m1[0];
     y[VZ_S] = m1[1];

@@ -609,3 +609,56 @@ mod properties {
         }
     }
 }
+
+/// The FMI layers' doStep leaves the outputs to the first read
+/// (`do_step_leaving_outputs`): whenever they are read, after any number of steps, with input
+/// derivatives over the steps, after an input set since, they are the outputs the eager
+/// `do_step_at` stored, bit for bit (`Debug` prints every f64 to the last bit, and -0.0).
+#[test]
+fn outputs_left_to_the_first_read_are_the_step_s_outputs() {
+    for source in [RoadSource::Internal, RoadSource::External] {
+        let new = || {
+            let mut m = Model::new();
+            m.variables.parameters.roadSource = source;
+            m.variables.parameters.evaluationStart = 0.05;
+            m.setup_experiment(0.0, Some(2.0));
+            m.initialize().unwrap();
+            m
+        };
+        let (mut eager, mut lazy) = (new(), new());
+        let h = 1e-3;
+        for k in 0..400 {
+            let t = k as f64 * h;
+            if source == RoadSource::External {
+                // A road input with derivatives over the step, which the step's end
+                // extrapolates and a set afterwards replaces.
+                let q = 0.01 * (7.0 * t).sin();
+                let dq = 0.07 * (7.0 * t).cos();
+                for m in [&mut eager, &mut lazy] {
+                    m.variables.inputs.q_in = q;
+                    m.variables.inputs.dq_in = dq;
+                    m.set_input_derivative(vr::q_in, 1, dq).unwrap();
+                    m.set_input_derivative(vr::dq_in, 1, -0.49 * q).unwrap();
+                }
+                lazy.inputs_set();
+                lazy.refresh_outputs().unwrap();
+                eager.refresh_outputs().unwrap();
+            }
+            eager.do_step_at(t, h).unwrap();
+            lazy.do_step_leaving_outputs(t, h).unwrap();
+            assert!(
+                lazy.outputs_pending(),
+                "{source:?}: step {k} stored its outputs"
+            );
+            if k % 7 == 3 {
+                lazy.refresh_outputs().unwrap();
+                assert!(!lazy.outputs_pending());
+                assert_eq!(
+                    format!("{:?}", lazy.variables.outputs),
+                    format!("{:?}", eager.variables.outputs),
+                    "{source:?}: outputs read after step {k}"
+                );
+            }
+        }
+    }
+}

@@ -8,7 +8,12 @@ use super::{Model, ModelError};
 
 impl Model {
     /// The trivial model's step: x(t_end) = x(t) exp(t - t_end).
-    pub(super) fn advance_to(&mut self, elapsed_end: f64) -> Result<usize, ModelError> {
+    /// Its output is stored at once (`_leave_outputs` is the real model's choice).
+    pub(super) fn advance_to(
+        &mut self,
+        elapsed_end: f64,
+        _leave_outputs: bool,
+    ) -> Result<usize, ModelError> {
         self.sim.y[Z_S] *= (self.sim.time - elapsed_end).exp();
         self.sim.time = elapsed_end;
         self.variables.outputs.z_s = self.sim.y[Z_S];

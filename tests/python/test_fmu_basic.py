@@ -290,3 +290,31 @@ def test_readme_variable_table_is_current():
 
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     assert variables_table.table() in readme
+
+
+def test_outputs_read_late_are_those_of_every_step(slave, md):
+    """fmi2DoStep leaves the outputs to the first read after it: read every 37th step (with an
+    FMU state taken and restored between reads, and an external road fed with derivatives), they
+    are, to the last bit, those an instance that reads every output after every step sees."""
+    outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    for road in ({}, {"roadSource": "External"}):
+        every = slave(name="every").start(stop_time=5, evaluationStart=0.1, **road)
+        late = slave(name="late").start(stop_time=5, evaluationStart=0.1, **road)
+        seen = {}
+        for k in range(600):
+            if road:
+                t = k * 1e-3
+                for s in (every, late):
+                    s.feed_road(0.01 * np.sin(7 * t), 0.07 * np.cos(7 * t), -0.49 * np.sin(7 * t))
+            every.step(1e-3)
+            late.step(1e-3)
+            seen[k] = every.get_reals(*outputs)
+            if k == 200:
+                state = late.fmu.getFMUstate()
+                late.step(1e-3)
+                late.step(1e-3)
+                late.fmu.setFMUstate(state)
+                late.time -= 2e-3
+                late.fmu.freeFMUstate(state)
+            if k % 37 == 36 or k == 200:
+                assert late.get_reals(*outputs) == seen[k], (road, k)
