@@ -11,7 +11,9 @@ scripts/build_fmu.sh >/dev/null
 cargo build --release --quiet --features trivial-model --target-dir target/trivial --lib --bin package-fmu
 CARGO_TARGET_DIR=target/trivial cargo run --release --quiet --features trivial-model --target-dir target/trivial \
   --bin package-fmu -- --out target/trivial/fmu >/dev/null
-cargo bench --quiet --bench step -- --warm-up-time 1 --measurement-time "${BENCH_SECONDS:-3}" >/dev/null 2>&1
-cargo bench --quiet --bench get_real -- --warm-up-time 1 --measurement-time "${BENCH_SECONDS:-3}" >/dev/null 2>&1
+# The criterion benchmarks are their own package (benches/Cargo.toml), outside the tests' build.
+bench=(cargo bench --quiet -p quarter_car_air_suspension-benches)
+"${bench[@]}" --bench step -- --warm-up-time 1 --measurement-time "${BENCH_SECONDS:-3}" >/dev/null 2>&1
+"${bench[@]}" --bench get_real -- --warm-up-time 1 --measurement-time "${BENCH_SECONDS:-3}" >/dev/null 2>&1
 .venv/bin/python scripts/bench_report.py
 .venv/bin/qcar bench

@@ -8,7 +8,8 @@
 #   body_call_sequence random FMI calls on the vehicle body beside quarter cars of the same binary
 #                      (two models in one process): corner forces and their derivatives, output
 #                      and directional derivatives, edited states handed across models
-# Usage: scripts/fuzz.sh [seconds per target, default 60]. The body target gets a quarter of that
+# Usage: scripts/fuzz.sh [seconds per target, default 60] | --build (installs cargo-fuzz if needed and
+# builds the targets only: scripts/test.sh builds them beside the other tests). The body target gets a quarter of that
 # and the others share the rest, so the total stays 3 x seconds. Prints the cases run; exits non-zero
 # on a crash, a leak, or an input that runs longer than FUZZ_TIMEOUT seconds (default 30: one
 # call must never hang); the input is in fuzz/artifacts/<target>/; add it as a regression test.
@@ -24,6 +25,7 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 cd "$root/fuzz"
 cargo fuzz build -O >/dev/null 2>&1 || cargo fuzz build -O
+[ "$seconds" = --build ] && exit 0
 body_seconds=$(( seconds / 4 > 0 ? seconds / 4 : 1 ))
 quarter_car_seconds=$(( (3 * seconds - body_seconds) / 3 > 0 ? (3 * seconds - body_seconds) / 3 : 1 ))
 for target in deserialize_state call_sequence fmi3_call_sequence body_call_sequence; do
