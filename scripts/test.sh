@@ -16,7 +16,7 @@ fuzz_build_log="$(mktemp)"
 nice -n 19 scripts/fuzz.sh --build >"$fuzz_build_log" 2>&1 &
 fuzz_build=$!
 # A failing step ends the script: the build beside it ends too.
-trap 'pkill -P "$fuzz_build" 2>/dev/null; kill "$fuzz_build" 2>/dev/null; true' EXIT
+trap 'pkill -P "$fuzz_build" 2>/dev/null || true; kill "$fuzz_build" 2>/dev/null || true' EXIT
 echo "== ruff (lint and format of all Python, pyproject.toml)"
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
@@ -32,5 +32,6 @@ if ! wait "$fuzz_build"; then
   echo "fuzz: building the targets failed"
   exit 1
 fi
+trap - EXIT
 rm -f "$fuzz_build_log"
 scripts/fuzz.sh "${FUZZ_SECONDS:-20}"

@@ -462,14 +462,16 @@ impl Model {
     /// After [`Self::do_step_leaving_outputs`] (and no input set since), the outputs of the
     /// step's end, as that step would have stored them.
     pub fn refresh_outputs(&mut self) -> Result<(), ModelError> {
-        let external = self.external_inputs(self.sim.time);
         let cfg = self.config.as_deref().ok_or(ModelError::NotInitialized)?;
-        let result = if self.outputs_after_step {
-            outputs::update_after_step(cfg, &self.sim, &external, &mut self.variables)
-        } else {
-            outputs::update(cfg, &self.sim, &external, &mut self.variables)
+        let after_step = std::mem::take(&mut self.outputs_after_step);
+        let result = match outputs::step_end(&self.sim).filter(|_| after_step) {
+            // The read after a step (an importer's every step): from the end data alone.
+            Some(end) => outputs::write_from(cfg, &self.sim, end, &mut self.variables),
+            None => {
+                let external = self.external_inputs(self.sim.time);
+                outputs::update(cfg, &self.sim, &external, &mut self.variables)
+            }
         };
-        self.outputs_after_step = false;
         result.map_err(|e| self.absolute_error(e))
     }
 

@@ -91,7 +91,26 @@ pub(super) fn update_after_step(
 /// fail).
 #[inline(always)]
 pub(super) fn can_wait(sim: &Simulation) -> bool {
-    matches!(&sim.cache, Some(Evaluation { time, end: End::Exponential { .. }, .. }) if *time == sim.time)
+    step_end(sim).is_some()
+}
+
+/// The exponential integrator's end data at `sim`'s time, if the last substep left it there.
+#[inline(always)]
+pub(super) fn step_end(sim: &Simulation) -> Option<&Evaluation> {
+    sim.cache
+        .as_ref()
+        .filter(|c| c.time == sim.time && matches!(c.end, End::Exponential { .. }))
+}
+
+/// [`update_after_step`] from the end data [`step_end`] gave.
+#[inline]
+pub(super) fn write_from(
+    cfg: &Config,
+    sim: &Simulation,
+    end: &Evaluation,
+    variables: &mut Variables,
+) -> Result<(), ModelError> {
+    write(cfg, sim, &instantaneous(cfg, sim, end)?, variables)
 }
 
 fn discard(e: AirSpringError, time: f64) -> ModelError {
