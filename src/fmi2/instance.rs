@@ -67,6 +67,11 @@ pub struct Instance<M: FmuModel> {
     /// sweep or a co-simulation read no output (or one, after the step), so most sets and
     /// steps would compute outputs nobody reads.
     outputs_stale: bool,
+    /// Something read the outputs (or took an FMU state) since the last step. A step after
+    /// which nothing was read leaves its outputs to the first read (a sweep that reads at the
+    /// end computes them once); after a read they are computed in the step, where they cost
+    /// less than a refresh later (a co-simulation master reads every step).
+    outputs_read: bool,
     /// Addresses of the FMU states this instance handed out and has not freed.
     snapshots: HashSet<usize>,
 }
@@ -81,6 +86,7 @@ impl<M: FmuModel> Instance<M> {
             model: M::new(),
             terminate_requested: false,
             outputs_stale: false,
+            outputs_read: true,
             snapshots: HashSet::new(),
         }
     }
@@ -193,6 +199,7 @@ impl<M: FmuModel> Instance<M> {
         self.state = State::Instantiated;
         self.terminate_requested = false;
         self.outputs_stale = false;
+        self.outputs_read = true;
     }
 
     /// Recomputes the outputs if an input was set or a step ran since they were (see
@@ -201,6 +208,7 @@ impl<M: FmuModel> Instance<M> {
     /// fmi2SetReal's).
     #[inline(always)]
     fn refresh_stale_outputs(&mut self) -> Result<(), Error> {
+        self.outputs_read = true;
         if self.outputs_stale {
             return self.refresh_now();
         }
@@ -554,7 +562,8 @@ impl<M: FmuModel> Instance<M> {
         if !(h > 0.0 && h <= f64::MAX && (current + h).abs() <= f64::MAX) {
             return Err(invalid_step(h));
         }
-        let result = self.model.do_step(current, h);
+        let leave_outputs = !std::mem::replace(&mut self.outputs_read, false);
+        let result = self.model.do_step(current, h, leave_outputs);
         // A step that ran (or was cut by a Discard) left the outputs at its end, or to the
         // first read.
         if !matches!(result, Err(Error::Refused(_))) {

@@ -93,8 +93,9 @@ pub trait FmuModel: Clone + Send + 'static {
     /// model's time within the model's tolerance; `h` is finite and > 0). Returns the number
     /// of solver substeps it took, for the solver log (a count, not a text: formatting a note
     /// on every step cost more than the step itself); a Discard message says where the step
-    /// was cut. It may leave the outputs to the first read ([`Self::outputs_pending`]).
-    fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error>;
+    /// was cut. With `leave_outputs` it may leave the outputs to the first read
+    /// ([`Self::outputs_pending`]).
+    fn do_step(&mut self, current: f64, h: f64, leave_outputs: bool) -> Result<usize, Error>;
     /// Co-Simulation: the `order`-th time derivatives of inputs over the next step, all or none.
     fn set_input_derivatives(
         &mut self,

@@ -294,11 +294,14 @@ impl FmuModel for Model {
     }
 
     #[inline]
-    fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error> {
+    fn do_step(&mut self, current: f64, h: f64, leave_outputs: bool) -> Result<usize, Error> {
         // The model checks the communication point (an absolute tolerance tied to the
-        // substep), the work of one call and the clock's resolution. The outputs wait for the
-        // first read (most steps of a sweep read none).
-        step_result(Model::do_step_leaving_outputs(self, current, h))
+        // substep), the work of one call and the clock's resolution.
+        step_result(if leave_outputs {
+            Model::do_step_leaving_outputs(self, current, h)
+        } else {
+            Model::do_step_at(self, current, h)
+        })
     }
 
     fn set_input_derivatives(

@@ -1367,3 +1367,32 @@ fn a_refused_input_leaves_every_input_of_the_call_as_it_was() {
     assert_eq!(car.get_real(vr::q), (OK, 0.05));
     assert_eq!(car.get_real(vr::dq), (OK, 0.2));
 }
+
+/// fmi2DoStep computes the outputs when the last step's were read (a master reading every
+/// step), and leaves them to the first read after a step whose outputs nobody read (a sweep):
+/// either way a read gives the step's outputs (`test_outputs_read_late_are_those_of_every_step`
+/// compares the values through fmpy).
+#[test]
+fn a_step_leaves_its_outputs_to_the_first_read_only_after_an_unread_step() {
+    let f = Fmu::new(Kind::CoSimulation);
+    f.exit();
+    let pending = || {
+        let lease = registry::lease::<crate::model::Model>(f.c).ok().unwrap();
+        lease.instance().model.outputs_pending()
+    };
+    let step = |i: i32| assert_eq!(unsafe { fmi2DoStep(f.c, f64::from(i) * 1e-3, 1e-3, 1) }, OK);
+    // The initial outputs were read by nobody, but the first step cannot know: computed.
+    step(0);
+    assert!(!pending());
+    step(1);
+    assert!(pending(), "a step after an unread one leaves its outputs");
+    step(2);
+    assert!(pending());
+    let (status, a_s) = f.get_real(vr::a_s);
+    assert_eq!(status, OK);
+    assert!(a_s.is_finite() && !pending());
+    step(3);
+    assert!(!pending(), "a step after a read computes its outputs");
+    step(4);
+    assert!(pending());
+}

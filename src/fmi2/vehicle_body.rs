@@ -156,7 +156,8 @@ impl FmuModel for BodyModel {
     }
 
     #[inline]
-    fn do_step(&mut self, current: f64, h: f64) -> Result<usize, Error> {
+    fn do_step(&mut self, current: f64, h: f64, _leave_outputs: bool) -> Result<usize, Error> {
+        // The body computes its outputs in the step (they are a few sums).
         step_result(BodyModel::do_step_at(self, current, h))
     }
 

@@ -189,6 +189,9 @@ pub struct Instance {
     /// (`Model::outputs_pending`), since the outputs were last computed; they are computed
     /// when next read (as FMI 2.0's `Instance::outputs_stale`).
     outputs_stale: bool,
+    /// Something read the outputs since the last step (as FMI 2.0's `Instance::outputs_read`):
+    /// the next step computes them, else it leaves them to the first read.
+    outputs_read: bool,
     snapshots: HashSet<usize>,
 }
 
@@ -278,6 +281,7 @@ impl Instance {
             event_mode_used,
             terminate_requested: false,
             outputs_stale: false,
+            outputs_read: true,
             snapshots: HashSet::new(),
         }
     }
@@ -420,12 +424,14 @@ impl Instance {
         self.state = State::Instantiated;
         self.terminate_requested = false;
         self.outputs_stale = false;
+        self.outputs_read = true;
     }
 
     /// Recomputes the outputs if an input was set since they were (`outputs_stale`); false,
     /// with the model's reason logged, if the inputs leave it no valid outputs.
     #[inline(always)]
     fn refresh_stale_outputs(&mut self, function: &str) -> bool {
+        self.outputs_read = true;
         !self.outputs_stale || self.refresh_now(function)
     }
 
@@ -723,7 +729,11 @@ impl Instance {
         }
         // The model checks the communication point (an absolute tolerance tied to the
         // substep), the work of one call and the clock's resolution.
-        let result = self.model.do_step_leaving_outputs(current, h);
+        let result = if std::mem::replace(&mut self.outputs_read, false) {
+            self.model.do_step_at(current, h)
+        } else {
+            self.model.do_step_leaving_outputs(current, h)
+        };
         // A step that ran (or was cut by a Discard) left the outputs at its end, or to the
         // first read (`outputs_stale`).
         if matches!(result, Ok(_) | Err(ModelError::Discard { .. })) {
@@ -865,6 +875,7 @@ impl Instance {
         if self.state == State::InitializationMode && !self.ensure_initialized(function) {
             return false;
         }
+        self.outputs_read = true;
         if let Err(e) = self.model.refresh_outputs() {
             self.error(&format!("{function}: {e}"));
             return false;

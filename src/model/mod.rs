@@ -370,6 +370,7 @@ impl Model {
     /// Integrates to `elapsed_end` s since the start and updates the outputs (or leaves them
     /// to the first read, `leave_outputs`, where the step's end allows).
     #[cfg(not(feature = "trivial-model"))]
+    #[inline(always)]
     fn advance_to(&mut self, elapsed_end: f64, leave_outputs: bool) -> Result<usize, ModelError> {
         let cfg = self.config.as_deref().ok_or(ModelError::NotInitialized)?;
         let external = self.external_inputs(self.sim.time);

@@ -181,8 +181,10 @@ fn from_instant(
     })
 }
 
-/// Every output from `now` and the statistics, stored only if all are finite.
-#[inline]
+/// Every output from `now` and the statistics, stored only if all are finite. Inlined into
+/// each caller: out of line it reloads what the step holds in registers (80 instructions more
+/// per doStep).
+#[inline(always)]
 fn write(
     cfg: &Config,
     sim: &Simulation,
