@@ -781,20 +781,34 @@ fn check_bouncing(
 /// Whether a clock reading `time` resolves the communication-point tolerance of `config`'s
 /// substep; the message says what to do if not.
 pub(super) fn check_clock(config: &Config, time: f64, name: &str) -> Result<(), String> {
-    let tolerance = config.communication_tolerance();
-    let resolution = ulp(time);
-    if time.is_finite() && resolution <= tolerance / 4.0 {
+    if clock_resolves(config, time, ulp(time)) {
         Ok(())
     } else {
-        Err(format!(
-            "{name} = {time:e} s cannot be represented finely enough: a double at that time resolves \
-             only {resolution:.3e} s, but substeps of {:.3e} s need times to {:.3e} s (a quarter of \
-             the communication-point tolerance, {COMMUNICATION_TOLERANCE_FRACTION} of a substep); \
-             start the experiment nearer 0 (results do not depend on the start time)",
-            config.substep,
-            tolerance / 4.0
-        ))
+        Err(unresolved_clock(config, time, name))
     }
+}
+
+/// [`check_clock`]'s test, with `resolution` = `ulp(time)` (a step computes it once for this and
+/// for where its end lies on the lattice).
+#[inline(always)]
+pub(super) fn clock_resolves(config: &Config, time: f64, resolution: f64) -> bool {
+    time.is_finite() && resolution <= config.communication_tolerance() / 4.0
+}
+
+/// [`check_clock`]'s reason.
+#[cold]
+#[inline(never)]
+pub(super) fn unresolved_clock(config: &Config, time: f64, name: &str) -> String {
+    let tolerance = config.communication_tolerance();
+    let resolution = ulp(time);
+    format!(
+        "{name} = {time:e} s cannot be represented finely enough: a double at that time resolves \
+         only {resolution:.3e} s, but substeps of {:.3e} s need times to {:.3e} s (a quarter of \
+         the communication-point tolerance, {COMMUNICATION_TOLERANCE_FRACTION} of a substep); \
+         start the experiment nearer 0 (results do not depend on the start time)",
+        config.substep,
+        tolerance / 4.0
+    )
 }
 
 impl Config {

@@ -320,7 +320,8 @@ impl Model {
     #[inline(always)]
     fn step_to(&mut self, t_end: f64, leave_outputs: bool) -> Result<usize, ModelError> {
         let cfg = self.config()?;
-        let elapsed_end = self.elapsed_at(t_end);
+        let resolution = config::ulp(t_end);
+        let elapsed_end = self.elapsed_at(t_end, resolution);
         let span = elapsed_end - self.sim.time;
         // Most steps are a few substeps: no division for them (NaN goes on to the check).
         let work = if span <= 1e3 * cfg.substep {
@@ -338,8 +339,13 @@ impl Model {
                     / (1.0 + cfg.substep / crate::comfort::MTVV_BIN)
             )));
         }
-        config::check_clock(cfg, t_end, "the communication point")
-            .map_err(ModelError::InvalidCall)?;
+        if !config::clock_resolves(cfg, t_end, resolution) {
+            return Err(ModelError::InvalidCall(config::unresolved_clock(
+                cfg,
+                t_end,
+                "the communication point",
+            )));
+        }
         let result = self.advance_to(elapsed_end, leave_outputs);
         // Where the step ended: the importer's point, or where a Discard cut it.
         self.clock = if result.is_ok() {
@@ -354,10 +360,12 @@ impl Model {
     /// importer's point from a point of the 1 us lattice (e.g. 5 ms steps at a Unix-epoch start
     /// time, resolved only to 0.24 us), the point is the lattice point: then a start time of
     /// 1.7e9 s gives the same substeps, bit for bit, as 0.
-    fn elapsed_at(&self, t: f64) -> f64 {
+    /// `resolution` is `ulp(t)`.
+    #[inline(always)]
+    fn elapsed_at(&self, t: f64, resolution: f64) -> f64 {
         const LATTICE: f64 = 1e-6;
         let elapsed = t - self.start_time;
-        let clock = 2.0 * config::ulp(t).max(config::ulp(self.start_time));
+        let clock = 2.0 * resolution.max(config::ulp(self.start_time));
         if clock < LATTICE / 2.0 {
             let point = round(elapsed / LATTICE) * LATTICE;
             if (elapsed - point).abs() <= clock + 4.0 * config::ulp(elapsed) {

@@ -737,20 +737,34 @@ impl Simulation {
         }
         // The start: the internal road is a function of time alone, so the end of the last
         // substep gives it; the inputs may have changed at the communication point.
-        let road0 = match (&self.cache, EXTERNAL_ROAD) {
-            (Some(c), false) if c.time == t => Excitation {
-                f_act: cfg.lane_f_act::<ACTUATED>(t, external),
-                ..c.excitation
-            },
-            _ => cfg.lane_excitation::<EXTERNAL_ROAD, ACTUATED>(t, external),
-        };
         let f_act_rate = cfg.lane_f_act_rate::<ACTUATED>(t, external);
-        let cached = matches!(&self.cache, Some(Evaluation {
-                time,
-                excitation,
-                end: End::Exponential { point, .. },
-                ..
-            }) if *time == t && *excitation == road0 && point.f_act_rate == f_act_rate);
+        let (road0, cached) = match (&self.cache, EXTERNAL_ROAD) {
+            (Some(c), false) if c.time == t => {
+                let f_act = cfg.lane_f_act::<ACTUATED>(t, external);
+                // The other fields are the cache's own, so only F_act and its rate can differ
+                // (none is NaN: the inputs are finite and the substep that made them checked
+                // the road).
+                let exponential = matches!(&c.end, End::Exponential { point, .. }
+                    if point.f_act_rate == f_act_rate);
+                (
+                    Excitation {
+                        f_act,
+                        ..c.excitation
+                    },
+                    exponential && f_act == c.excitation.f_act,
+                )
+            }
+            _ => {
+                let road0 = cfg.lane_excitation::<EXTERNAL_ROAD, ACTUATED>(t, external);
+                let cached = matches!(&self.cache, Some(Evaluation {
+                        time,
+                        excitation,
+                        end: End::Exponential { point, .. },
+                        ..
+                    }) if *time == t && *excitation == road0 && point.f_act_rate == f_act_rate);
+                (road0, cached)
+            }
+        };
         if !cached {
             let point = point_at(cfg, prop, &road0, f_act_rate, &self.y).map_err(|e| {
                 ModelError::Discard {
