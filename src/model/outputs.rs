@@ -90,6 +90,7 @@ pub(super) fn update_after_step(
 /// data alone. An RK4 end is computed at once (its spring state is evaluated again, which may
 /// fail).
 #[inline(always)]
+#[cfg_attr(feature = "trivial-model", allow(dead_code))]
 pub(super) fn can_wait(sim: &Simulation) -> bool {
     step_end(sim).is_some()
 }
