@@ -343,7 +343,7 @@ fn exponential_substep<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
     // every instantaneous value the outputs are made of (the spring's are the law's, which
     // checks them), so that outputs made from this end are finite and may wait for the
     // first read (`outputs::can_wait`).
-    // A balanced tree, not a running sum (a chain of 23 dependent additions).
+    // A balanced tree, not a running sum (a chain of 30 dependent additions).
     let stroke1 = m1[0] - m1[2];
     let sum = ((((m1[0] + m1[1]) + (m1[2] + m1[3])) + ((x1[0] + x1[1]) + (x1[2] + x1[3])))
         + (((x1[4] + x1[5]) + (x1[6] + x1[7])) + ((gain[0] + gain[1]) + (gain[2] + gain[3]))))
@@ -742,8 +742,8 @@ impl Simulation {
             (Some(c), false) if c.time == t => {
                 let f_act = cfg.lane_f_act::<ACTUATED>(t, external);
                 // The other fields are the cache's own, so only F_act and its rate can differ
-                // (none is NaN: the inputs are finite and the substep that made them checked
-                // the road).
+                // (none is NaN, which would differ from itself: the inputs are finite, and so
+                // is the road).
                 let exponential = matches!(&c.end, End::Exponential { point, .. }
                     if point.f_act_rate == f_act_rate);
                 (
