@@ -1,12 +1,13 @@
 // Side-by-side timing of two builds of the FMU's library (docs/performance.md, "Issue 15,
-// third session"): loads both (dlopen), makes one Co-Simulation instance of each and runs
-// rounds of QN fmi2DoStep(QH) calls on each in turn; prints each build's minimum over the
+// third session" and "fourth session"): loads both (dlopen), makes one Co-Simulation instance of
+// each and runs rounds of QN fmi2DoStep(QH) calls on each in turn (with QGET, each followed by
+// fmi2GetReal of the output with that value reference, as a master's step); prints each build's minimum over the
 // rounds (ns per step) and the ratio B/A. Run it in both orders (the build loaded first may
 // read faster) and take the geometric mean of B/A and A/B. CPU time of the thread, not wall
 // time: the machine may be shared.
 //
 //   gcc -O2 -o side_by_side benches/c/side_by_side.c -ldl
-//   [QCFG="roadSource airSpring evaluation"] [QH=0.001] [QN=10000] ./side_by_side A.so B.so [rounds]
+//   [QCFG="roadSource airSpring evaluation"] [QH=0.001] [QN=10000] [QGET=39] ./side_by_side A.so B.so [rounds]
 //
 // A.so and B.so must be different files (copy one build to compare it with itself); QCFG sets
 // roadSource (1 internal, 2 external), airSpring (1 nonlinear, 2 linear) and evaluation (1/0)
@@ -19,6 +20,7 @@
 typedef void *C;
 typedef struct { void *logger, *allocate, *free, *step_finished, *env; } Callbacks;
 typedef int (*Step)(C, double, double, int);
+typedef int (*GetReal)(C, const unsigned *, size_t, double *);
 
 enum { VR_ROAD_SOURCE = 16, VR_AIR_SPRING = 13, VR_EVALUATION = 63 };
 static const char *GUID = "{76070a0a-4f3e-50fa-b8df-6dfe351a90bf}";
@@ -62,15 +64,25 @@ int main(int argc, char **argv) {
   if (!sa || !sb) { fprintf(stderr, "%s\n", dlerror()); return 1; }
   Step fa, fb;
   C a = make(sa, &fa), b = make(sb, &fb);
+  GetReal ga = dlsym(sa, "fmi2GetReal"), gb = dlsym(sb, "fmi2GetReal");
+  int get = getenv("QGET") != NULL;
+  unsigned vr = get ? (unsigned)atoi(getenv("QGET")) : 0;
+  double value = 0, sum = 0;
   int rounds = argc > 3 ? atoi(argv[3]) : 1000;
   int n = getenv("QN") ? atoi(getenv("QN")) : 10000;
   double h = getenv("QH") ? atof(getenv("QH")) : 1e-3;
   double best_a = 1e30, best_b = 1e30, t = 0;
   for (int r = 0; r < rounds; r++) {
     double s0 = now();
-    for (int i = 0; i < n; i++) if (fa(a, t + i * h, h, 1)) { fprintf(stderr, "A: step refused\n"); return 4; }
+    for (int i = 0; i < n; i++) {
+      if (fa(a, t + i * h, h, 1)) { fprintf(stderr, "A: step refused\n"); return 4; }
+      if (get) { ga(a, &vr, 1, &value); sum += value; }
+    }
     double s1 = now();
-    for (int i = 0; i < n; i++) if (fb(b, t + i * h, h, 1)) { fprintf(stderr, "B: step refused\n"); return 4; }
+    for (int i = 0; i < n; i++) {
+      if (fb(b, t + i * h, h, 1)) { fprintf(stderr, "B: step refused\n"); return 4; }
+      if (get) { gb(b, &vr, 1, &value); sum += value; }
+    }
     double s2 = now();
     t += n * h;
     if (s1 - s0 < best_a) best_a = s1 - s0;
@@ -78,5 +90,5 @@ int main(int argc, char **argv) {
   }
   printf("A %.1f ns  B %.1f ns per step (minimum of %d rounds of %d)  B/A %.3f\n", best_a / n,
          best_b / n, rounds, n, best_b / best_a);
-  return 0;
+  return sum != sum;  // the values are used (NaN would be a failure)
 }
