@@ -689,3 +689,27 @@ def test_fmi3_outputs_follow_an_input_set_when_they_are_read(lib, md3, vr3):
         assert lib.fmi3DoStep(c, 0.01, 0.01, 0, *[byref(o) for o in outs]) != OK
     finally:
         lib.fmi3FreeInstance(c)
+
+
+def test_fmi3_outputs_read_late_are_those_of_every_step(md3, unzip3, vr3):
+    """fmi3DoStep leaves the outputs to the first read after a step nobody read (as FMI 2.0): an
+    instance read every 9th step gives, to the last bit, what one read after every step gives."""
+    names = [v.name for v in md3.modelVariables if v.causality == "output" and v.type == "Float64"]
+    refs = [vr3[n] for n in names]
+    every, _ = make(md3, unzip3)
+    late, _ = make(md3, unzip3)
+    for fmu in (every, late):
+        fmu.setInt32([vr3["roadClass"]], [4])
+        fmu.enterInitializationMode(startTime=0.0, stopTime=5.0)
+        fmu.exitInitializationMode()
+    try:
+        for k in range(400):
+            t = k * 1e-3
+            every.doStep(t, 1e-3)
+            late.doStep(t, 1e-3)
+            seen = every.getFloat64(refs)
+            if k % 9 == 8:
+                assert late.getFloat64(refs) == seen, k
+    finally:
+        every.freeInstance()
+        late.freeInstance()
