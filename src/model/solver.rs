@@ -766,20 +766,40 @@ impl Simulation {
             }
         };
         if !cached {
-            let point = point_at(cfg, prop, &road0, f_act_rate, &self.y).map_err(|e| {
-                ModelError::Discard {
-                    message: e.to_string(),
-                    last_successful_time: t,
-                }
-            })?;
+            let stroke = self.y[Z_S] - self.y[Z_U];
+            let point = match &self.cache {
+                // Only the inputs changed at the communication point (an importer's road, F_act):
+                // the state is the last substep's end, so its spring is the one that substep
+                // carried there (`FastSpring::moved`, the one the next substep starts from when
+                // nothing changes), not the law evaluated again.
+                Some(Evaluation {
+                    time,
+                    end: End::Exponential { point, stroke: s },
+                    ..
+                }) if *time == t && *s == stroke => with_filter(
+                    prop,
+                    mechanics_point_with(
+                        cfg,
+                        prop,
+                        &road0,
+                        f_act_rate,
+                        mechanical(&self.y),
+                        point.spring,
+                    ),
+                    &filter_state(&self.y),
+                ),
+                _ => point_at(cfg, prop, &road0, f_act_rate, &self.y).map_err(|e| {
+                    ModelError::Discard {
+                        message: e.to_string(),
+                        last_successful_time: t,
+                    }
+                })?,
+            };
             self.cache = Some(Evaluation {
                 time: t,
                 in_window: t >= cfg.evaluation_start - snap,
                 excitation: road0,
-                end: End::Exponential {
-                    point,
-                    stroke: self.y[Z_S] - self.y[Z_U],
-                },
+                end: End::Exponential { point, stroke },
             });
         }
         let mut taken = 0;
