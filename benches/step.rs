@@ -4,8 +4,9 @@
 //!
 //! Side by side in the same run (issue 15): the model's own step (no FMI layer) with the
 //! exponential integrator and with RK4 over the whole ODE, the integrator before it, in every
-//! configuration; and fmi2DoStep with communication steps of 1, 10 and 100 ms (criterion's
-//! throughput is per simulated ms).
+//! configuration; fmi2DoStep with communication steps of 1, 10 and 100 ms (criterion's
+//! throughput is per simulated ms); and a co-simulation master's whole step: the default car
+//! with one output read after each step, and the external road fed before each one.
 
 use std::ffi::CString;
 use std::hint::black_box;
@@ -14,7 +15,7 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use fmi::fmi2::binding::{fmi2CallbackFunctions, fmi2Component};
 use quarter_car_air_suspension::fmi2::{
     fmi2DoStep, fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2FreeInstance,
-    fmi2Instantiate, fmi2SetBoolean, fmi2SetInteger, fmi2SetupExperiment,
+    fmi2GetReal, fmi2Instantiate, fmi2SetBoolean, fmi2SetInteger, fmi2SetReal, fmi2SetupExperiment,
 };
 use quarter_car_air_suspension::model::Model;
 use quarter_car_air_suspension::model_description::{AirSpringModel, GUID, RoadSource, vr};
@@ -77,6 +78,22 @@ impl Instance {
 
     fn step(&mut self) {
         self.step_of(H);
+    }
+
+    fn get(&self, vr: u32) -> f64 {
+        let mut value = 0.0;
+        let status = unsafe { fmi2GetReal(self.c, &vr, 1, &mut value) };
+        debug_assert_eq!(status, 0);
+        value
+    }
+
+    /// The external road at the current communication point, as a master feeds it: q_in and
+    /// dq_in of a 7 rad/s wave of 1 cm.
+    fn feed_road(&mut self) {
+        let (q, dq) = (0.01 * (7.0 * self.t).sin(), 0.07 * (7.0 * self.t).cos());
+        let status =
+            unsafe { fmi2SetReal(self.c, [vr::q_in, vr::dq_in].as_ptr(), 2, [q, dq].as_ptr()) };
+        debug_assert_eq!(status, 0);
     }
 
     fn step_of(&mut self, h: f64) {
@@ -216,6 +233,29 @@ fn communication_steps(c: &mut Criterion) {
     group.finish();
 }
 
+/// A co-simulation master's step at 1 ms, everything it calls: the default car with `a_s` read
+/// after each step (fmpy's and libcosim's loop), and the external road fed before each step with
+/// the tyre force read after it.
+fn master_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("master_step_1ms");
+    let mut default = Instance::new(1, 1, true);
+    group.bench_function("default_read", |b| {
+        b.iter(|| {
+            default.step();
+            black_box(default.get(vr::a_s))
+        })
+    });
+    let mut fed = Instance::new(2, 1, true);
+    group.bench_function("external_road_fed", |b| {
+        b.iter(|| {
+            fed.feed_road();
+            fed.step();
+            black_box(fed.get(vr::F_t))
+        })
+    });
+    group.finish();
+}
+
 fn road_sample(c: &mut Criterion) {
     let mut group = c.benchmark_group("road_sample");
     for harmonics in [100usize, 1_000, 10_000] {
@@ -244,6 +284,7 @@ criterion_group!(
     do_step,
     integrator,
     communication_steps,
+    master_step,
     road_sample
 );
 criterion_main!(benches);

@@ -25,6 +25,13 @@ def main() -> int:
     for name in steps:
         ns = estimate("doStep_1ms", name)
         print(f"  {name:22s} {ns:8.1f} {ns / base:15.2f} {ns / default:10.2f} {1e6 / ns:22.0f}")
+    print("a co-simulation master's step at 1 ms, everything it calls (criterion mean):")
+    master = {name: estimate("master_step_1ms", name) for name in ("default_read", "external_road_fed")}
+    for label, name in (
+        ("default: fmi2DoStep + fmi2GetReal(a_s)", "default_read"),
+        ("external road: fmi2SetReal(q_in, dq_in) + fmi2DoStep + fmi2GetReal(F_t)", "external_road_fed"),
+    ):
+        print(f"  {label:72s} {master[name]:6.1f} ns")
     print("road cost per sample (criterion mean):")
     road = {h: estimate("road_sample", str(h)) for h in (100, 1000, 10000)}
     for h, ns in road.items():
