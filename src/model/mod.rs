@@ -229,6 +229,8 @@ impl Model {
     /// outputs there. Returns notes worth logging.
     pub fn initialize(&mut self) -> Result<Vec<String>, ModelError> {
         self.config = None;
+        // The outputs are the initial state's, made below.
+        self.outputs_after_step = false;
         let built = Config::build(&self.variables.parameters, self.start_time, self.stop_time)?;
         self.variables.calculated = built.calculated;
         let config = built.config;
@@ -386,7 +388,8 @@ impl Model {
         self.sim.follow_body(cfg, &external);
         let result = self.sim.advance(cfg, elapsed_end, &external);
         self.sim.follow_body(cfg, &external);
-        self.outputs_after_step = leave_outputs && result.is_ok() && outputs::can_wait(&self.sim);
+        self.outputs_after_step =
+            leave_outputs && result.is_ok() && outputs::step_end(&self.sim).is_some();
         let result = result.and_then(|substeps| {
             if self.outputs_after_step {
                 return Ok(substeps);

@@ -79,23 +79,16 @@ pub(super) fn update_after_step(
     variables: &mut Variables,
 ) -> Result<(), ModelError> {
     match sim.cache.as_ref().filter(|c| c.time == sim.time) {
-        Some(c) => write(cfg, sim, &instantaneous(cfg, sim, c)?, variables),
+        Some(c) => write_from(cfg, sim, c, variables),
         None => update(cfg, sim, external, variables),
     }
 }
 
-/// Whether the outputs at `sim`'s end may wait for the first read: the exponential
-/// integrator's substep ended there, and it refused (Discard) any end at which a value the
-/// outputs are made of was not finite; [`update_after_step`] then makes them from its end
-/// data alone. An RK4 end is computed at once (its spring state is evaluated again, which may
-/// fail).
-#[inline(always)]
-#[cfg_attr(feature = "trivial-model", allow(dead_code))]
-pub(super) fn can_wait(sim: &Simulation) -> bool {
-    step_end(sim).is_some()
-}
-
 /// The exponential integrator's end data at `sim`'s time, if the last substep left it there.
+/// The outputs there may wait for the first read: that substep refused (Discard) any end at
+/// which a value the outputs are made of was not finite, and [`write_from`] makes them from its
+/// end data alone. An RK4 end is computed at once (its spring state is evaluated again, which
+/// may fail).
 #[inline(always)]
 pub(super) fn step_end(sim: &Simulation) -> Option<&Evaluation> {
     sim.cache
@@ -103,7 +96,7 @@ pub(super) fn step_end(sim: &Simulation) -> Option<&Evaluation> {
         .filter(|c| c.time == sim.time && matches!(c.end, End::Exponential { .. }))
 }
 
-/// [`update_after_step`] from the end data [`step_end`] gave.
+/// The outputs from a cached end-of-substep evaluation (`end` is at `sim`'s time).
 #[inline]
 pub(super) fn write_from(
     cfg: &Config,

@@ -342,7 +342,7 @@ fn exponential_substep<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
     // One sum: an infinity or NaN anywhere makes it non-finite. It holds the end's state and
     // every instantaneous value the outputs are made of (the spring's are the law's, which
     // checks them), so that outputs made from this end are finite and may wait for the
-    // first read (`outputs::can_wait`).
+    // first read (`outputs::step_end`).
     // A balanced tree, not a running sum (a chain of 30 dependent additions).
     let stroke1 = m1[0] - m1[2];
     let sum = ((((m1[0] + m1[1]) + (m1[2] + m1[3])) + ((x1[0] + x1[1]) + (x1[2] + x1[3])))
