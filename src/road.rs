@@ -263,8 +263,10 @@ impl RoadProfile {
         // the one of the unwrapped position.
         let cells = self.nodes.len() - 1;
         let (cell, t) = if (0.0..POSITION_EXACT).contains(&position) {
-            // position >= 0, so truncation is floor (and much cheaper without SSE4.1's roundsd).
-            let whole = position as u64;
+            // position >= 0, so truncation is floor (and much cheaper without SSE4.1's roundsd);
+            // below 2^52 it fits an i64, whose conversions are one instruction each way (u64's
+            // take a compare and a correction on x86-64).
+            let whole = position as i64;
             let t = position - whole as f64;
             let whole = whole as usize;
             (if whole < cells { whole } else { whole % cells }, t)

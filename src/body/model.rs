@@ -17,7 +17,9 @@ use std::sync::Arc;
 use nalgebra::SVector;
 
 use crate::comfort::{self, MTVV_BIN, MTVV_BINS, RunningRms, WK_STATES, WkFilter};
-use crate::model::{COMMUNICATION_TOLERANCE_FRACTION, MAX_SUBSTEPS_PER_CALL, ModelError};
+use crate::model::{
+    COMMUNICATION_TOLERANCE_FRACTION, MAX_SUBSTEPS_PER_CALL, ModelError, not_initialized,
+};
 use crate::state_format::{Fields, FormatError, Value};
 
 use super::description::{
@@ -265,7 +267,7 @@ impl BodyModel {
     }
 
     fn config(&self) -> Result<&Config, ModelError> {
-        self.config.as_deref().ok_or(ModelError::NotInitialized)
+        self.config.as_deref().ok_or_else(not_initialized)
     }
 
     /// The rigid body of the parameters.
@@ -365,7 +367,7 @@ impl BodyModel {
 
     /// fmi2DoStep(current, h): `current` must be the FMU's time within the tolerance.
     pub fn do_step_at(&mut self, current: f64, h: f64) -> Result<usize, ModelError> {
-        let cfg = Arc::clone(self.config.as_ref().ok_or(ModelError::NotInitialized)?);
+        let cfg = Arc::clone(self.config.as_ref().ok_or_else(not_initialized)?);
         let tolerance = cfg.communication_tolerance();
         let t = self.time();
         if !(current.is_finite() && (current - t).abs() <= tolerance) {
@@ -468,7 +470,7 @@ impl BodyModel {
 
     /// Recomputes the outputs at the current state and inputs.
     pub fn refresh_outputs(&mut self) -> Result<(), ModelError> {
-        let cfg = Arc::clone(self.config.as_ref().ok_or(ModelError::NotInitialized)?);
+        let cfg = Arc::clone(self.config.as_ref().ok_or_else(not_initialized)?);
         self.update_outputs(&cfg, self.forces_now());
         Ok(())
     }

@@ -88,6 +88,44 @@ pub(super) fn combine<const R: usize, const C: usize>(
     acc
 }
 
+/// [`combine`] for the Wk filter's columns, whose state part `e^{A_f h}` is block lower
+/// triangular: the filter is four second-order sections in series (ISO 2631-1 Annex A), each
+/// driven by the one before, so `A_f` is block lower triangular and so is its exponential. Column
+/// `c < WK_STATES` (a state of section `c / 2`) reaches only the rows of that section and the
+/// ones after it; the rows above are exact zeros (set so in [`Filter::new`]) and are skipped:
+/// 72 products instead of 96.
+#[inline(always)]
+pub(super) fn combine_filter(
+    columns: &[[f64; WK_STATES]; WK_STATES + 4],
+    u: &[f64; WK_STATES + 4],
+) -> [f64; WK_STATES] {
+    /// `acc[FIRST..] += column[FIRST..] * weight`, its bounds constant so that it unrolls.
+    #[inline(always)]
+    fn from_row<const FIRST: usize>(
+        acc: &mut [f64; WK_STATES],
+        column: &[f64; WK_STATES],
+        weight: f64,
+    ) {
+        for r in FIRST..WK_STATES {
+            acc[r] += column[r] * weight;
+        }
+    }
+    const _: () = assert!(WK_STATES == 8);
+    let mut acc = [0.0; WK_STATES];
+    from_row::<0>(&mut acc, &columns[0], u[0]);
+    from_row::<0>(&mut acc, &columns[1], u[1]);
+    from_row::<2>(&mut acc, &columns[2], u[2]);
+    from_row::<2>(&mut acc, &columns[3], u[3]);
+    from_row::<4>(&mut acc, &columns[4], u[4]);
+    from_row::<4>(&mut acc, &columns[5], u[5]);
+    from_row::<6>(&mut acc, &columns[6], u[6]);
+    from_row::<6>(&mut acc, &columns[7], u[7]);
+    for c in WK_STATES..WK_STATES + 4 {
+        from_row::<0>(&mut acc, &columns[c], u[c]);
+    }
+    acc
+}
+
 /// Column `j` of `m` as an array.
 fn column<const N: usize, const M: usize>(m: &SMatrix<f64, N, M>, j: usize) -> [f64; N] {
     std::array::from_fn(|i| m[(i, j)])
@@ -107,6 +145,28 @@ pub(super) struct Mechanics {
     pub predict: [[f64; 4]; 2],
     /// The responses to the remainder's end data `(rho_1, h rho'_1)`.
     pub correct: [[f64; 4]; 2],
+    /// With the tyre in contact on the internal road: `free` with the tyre force's columns
+    /// replaced by the responses to the road's Hermite data `(q_0, dq_0, q_1, dq_1)` at both
+    /// ends. The tyre force `k_t q + c_t dq` of the road's cubic Hermite interpolant is linear
+    /// in those four numbers, so its monomial coefficients and their responses fold into these
+    /// columns at initialization: a substep takes the road samples as they are.
+    pub free_road_hermite: [[f64; 4]; 8],
+}
+
+/// The monomial coefficients, in the substep's fraction `s`, of the tyre force `k_t q(s) +
+/// c_t dq(s)` when `q` is the cubic Hermite interpolant of the road data `(q_0, dq_0, q_1,
+/// dq_1)` over a substep of `h` s and `dq` its time derivative (as
+/// [`super::config::Config::road_cubic`] builds them for the internal road).
+fn tyre_force_of_hermite(k_t: f64, c_t: f64, h: f64, [q0, dq0, q1, dq1]: [f64; 4]) -> [f64; 4] {
+    let (r0, r1) = (h * dq0, h * dq1);
+    let q = [
+        q0,
+        r0,
+        3.0 * (q1 - q0) - 2.0 * r0 - r1,
+        2.0 * (q0 - q1) + r0 + r1,
+    ];
+    let dq = [q[1] / h, 2.0 * q[2] / h, 3.0 * q[3] / h, 0.0];
+    std::array::from_fn(|j| k_t * q[j] + c_t * dq[j])
 }
 
 impl Mechanics {
@@ -119,9 +179,24 @@ impl Mechanics {
         let remainder = hermite(&remainder);
         let phi: Matrix4<f64> = phi;
         let [r0, r1, r2, r3] = remainder;
+        // Column k of the road data's responses: the tyre force's coefficients for the unit
+        // datum k, through the monomials' responses.
+        let road_hermite = |k: usize| -> [f64; 4] {
+            let w = tyre_force_of_hermite(
+                car.tyre.k_t,
+                car.tyre.c_t,
+                h,
+                std::array::from_fn(|i| if i == k { 1.0 } else { 0.0 }),
+            );
+            (0..4).map(|j| tyre[j] * w[j]).sum::<Vector4<f64>>().into()
+        };
         Mechanics {
             free: std::array::from_fn(|c| match c {
                 0..4 => tyre[c].into(),
+                _ => column(&phi, c - 4),
+            }),
+            free_road_hermite: std::array::from_fn(|c| match c {
+                0..4 => road_hermite(c),
                 _ => column(&phi, c - 4),
             }),
             predict: [(r0 + r2).into(), (r1 + r2 + r3).into()],
@@ -152,7 +227,12 @@ impl Filter {
         Filter {
             columns: std::array::from_fn(|c| {
                 if c < WK_STATES {
-                    column(&phi, c)
+                    // Above the block diagonal the exponential is zero; the Pade approximant
+                    // leaves rounding there (below 1e-13 of the column), which
+                    // `combine_filter` skips, so it is made exactly zero.
+                    let mut col = column(&phi, c);
+                    col[..c & !1].fill(0.0);
+                    col
                 } else {
                     input[c - WK_STATES].into()
                 }
@@ -209,9 +289,14 @@ impl Propagator {
     /// solver keeps RK4).
     pub fn is_finite(&self) -> bool {
         let mech = |m: &Mechanics| {
-            [&m.free[..], &m.predict[..], &m.correct[..]]
-                .iter()
-                .all(|columns| columns.iter().flatten().all(|v| v.is_finite()))
+            [
+                &m.free[..],
+                &m.free_road_hermite[..],
+                &m.predict[..],
+                &m.correct[..],
+            ]
+            .iter()
+            .all(|columns| columns.iter().flatten().all(|v| v.is_finite()))
         };
         mech(&self.contact)
             && self.air.as_ref().is_none_or(mech)
@@ -225,6 +310,75 @@ impl Propagator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Wk filter's exponential is block lower triangular (a cascade of sections): above
+    /// the blocks the matrix exponential leaves rounding only, which `Filter::new` zeroes and
+    /// `combine_filter` skips; the product is the full one to rounding.
+    #[test]
+    fn the_filter_s_exponential_is_block_lower_triangular() {
+        let wk = WkFilter::iso2631_wk();
+        let ss = wk.state_space();
+        for h in [1e-4, 1e-3, 5e-3] {
+            let (phi, _) = discretise(&ss.a, &ss.b, h);
+            for c in 0..WK_STATES {
+                let size = (0..WK_STATES)
+                    .map(|r| phi[(r, c)].abs())
+                    .fold(0.0, f64::max);
+                for r in 0..(c & !1) {
+                    assert!(
+                        phi[(r, c)].abs() <= 1e-13 * size,
+                        "h {h}: ({r}, {c}) {}",
+                        phi[(r, c)]
+                    );
+                }
+            }
+            let filter = Filter::new(&wk, h);
+            let u: [f64; WK_STATES + 4] = std::array::from_fn(|i| (i as f64 * 0.7).sin());
+            let full = combine(&filter.columns, &u);
+            let skipped = combine_filter(&filter.columns, &u);
+            assert_eq!(full, skipped);
+        }
+    }
+
+    /// The road data's columns give what the tyre force's cubic gives through the monomials'
+    /// columns, for data of every magnitude a road has.
+    #[test]
+    fn road_hermite_columns_are_the_tyre_force_s_responses() {
+        let mut model = crate::model::Model::new();
+        model.setup_experiment(0.0, None);
+        model.initialize().unwrap();
+        let car = model.config.as_ref().unwrap().car.clone();
+        let k_air0 = car.air_spring.design_height_stiffness();
+        let h = 1e-3;
+        let mech = Mechanics::new(&car, k_air0, true, h);
+        for data in [
+            [0.0, 0.0, 0.0, 0.0],
+            [1e-3, 0.05, 1.2e-3, -0.03],
+            [-2e-2, 1.5, -1.9e-2, 1.4],
+            [3e-4, -0.2, 2.5e-4, 0.1],
+        ] {
+            let w = tyre_force_of_hermite(car.tyre.k_t, car.tyre.c_t, h, data);
+            let state = [1e-3, -0.02, 4e-4, 0.3];
+            let by_monomials = combine(
+                &mech.free,
+                &[
+                    w[0], w[1], w[2], w[3], state[0], state[1], state[2], state[3],
+                ],
+            );
+            let by_data = combine(
+                &mech.free_road_hermite,
+                &[
+                    data[0], data[1], data[2], data[3], state[0], state[1], state[2], state[3],
+                ],
+            );
+            for (a, b) in by_monomials.iter().zip(&by_data) {
+                assert!(
+                    (a - b).abs() <= 1e-12 * a.abs().max(1e-9),
+                    "{by_monomials:?} vs {by_data:?}"
+                );
+            }
+        }
+    }
 
     /// The discretisation against RK4 at a tiny step, for a lightly damped oscillator driven by
     /// the monomials.

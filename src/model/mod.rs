@@ -73,6 +73,14 @@ pub enum ModelError {
     NotInitialized,
 }
 
+/// [`ModelError::NotInitialized`], made only when it is returned: `ok_or(NotInitialized)` builds
+/// the error on every call and drops it on success, an out-of-line call per fmi2DoStep (the
+/// enum has `String` variants, so its drop is not inlined away).
+#[cold]
+pub(crate) fn not_initialized() -> ModelError {
+    ModelError::NotInitialized
+}
+
 impl std::fmt::Display for ModelError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -108,6 +116,23 @@ fn round(x: f64) -> f64 {
     } else {
         x
     }
+}
+
+/// A step of `span` s must take at most [`MAX_SUBSTEPS_PER_CALL`] substeps (and bin closings).
+#[cold]
+#[inline(never)]
+fn check_work(cfg: &Config, span: f64) -> Result<(), ModelError> {
+    let work = span / cfg.substep + span / crate::comfort::MTVV_BIN;
+    if work.is_nan() || work > MAX_SUBSTEPS_PER_CALL {
+        return Err(ModelError::InvalidCall(format!(
+            "a communication step of {span:e} s would take {work:.3e} RK4 substeps of {:.3e} s; \
+             one fmi2DoStep takes at most {MAX_SUBSTEPS_PER_CALL:e} ({:.4e} s of simulated time): \
+             split the step",
+            cfg.substep,
+            MAX_SUBSTEPS_PER_CALL * cfg.substep / (1.0 + cfg.substep / crate::comfort::MTVV_BIN)
+        )));
+    }
+    Ok(())
 }
 
 /// Highest input derivative order fmi2SetRealInputDerivatives accepts.
@@ -325,21 +350,10 @@ impl Model {
         let resolution = config::ulp(t_end);
         let elapsed_end = self.elapsed_at(t_end, resolution);
         let span = elapsed_end - self.sim.time;
-        // Most steps are a few substeps: no division for them (NaN goes on to the check).
-        let work = if span <= 1e3 * cfg.substep {
-            0.0
-        } else {
-            span / cfg.substep + span / crate::comfort::MTVV_BIN
-        };
-        if work.is_nan() || work > MAX_SUBSTEPS_PER_CALL {
-            return Err(ModelError::InvalidCall(format!(
-                "a communication step of {span:e} s would take {work:.3e} RK4 substeps of {:.3e} s; \
-                 one fmi2DoStep takes at most {MAX_SUBSTEPS_PER_CALL:e} ({:.4e} s of simulated time): \
-                 split the step",
-                cfg.substep,
-                MAX_SUBSTEPS_PER_CALL * cfg.substep
-                    / (1.0 + cfg.substep / crate::comfort::MTVV_BIN)
-            )));
+        // Most steps are a few substeps: the check, with its divisions, only for the others
+        // (and NaN).
+        if span > 1e3 * cfg.substep || span.is_nan() {
+            check_work(cfg, span)?;
         }
         if !config::clock_resolves(cfg, t_end, resolution) {
             return Err(ModelError::InvalidCall(config::unresolved_clock(
@@ -382,7 +396,7 @@ impl Model {
     #[cfg(not(feature = "trivial-model"))]
     #[inline(always)]
     fn advance_to(&mut self, elapsed_end: f64, leave_outputs: bool) -> Result<usize, ModelError> {
-        let cfg = self.config.as_deref().ok_or(ModelError::NotInitialized)?;
+        let cfg = self.config.as_deref().ok_or_else(not_initialized)?;
         let external = self.external_inputs(self.sim.time);
         // A corner module's body states start the step where the body model says.
         self.sim.follow_body(cfg, &external);
@@ -474,7 +488,7 @@ impl Model {
     /// After [`Self::do_step_leaving_outputs`] (and no input set since), the outputs of the
     /// step's end, as that step would have stored them.
     pub fn refresh_outputs(&mut self) -> Result<(), ModelError> {
-        let cfg = self.config.as_deref().ok_or(ModelError::NotInitialized)?;
+        let cfg = self.config.as_deref().ok_or_else(not_initialized)?;
         let after_step = std::mem::take(&mut self.outputs_after_step);
         let result = match outputs::step_end(&self.sim).filter(|_| after_step) {
             // The read after a step (an importer's every step): from the end data alone.
@@ -501,7 +515,7 @@ impl Model {
 
     /// The configuration, or `NotInitialized`.
     fn config(&self) -> Result<&Config, ModelError> {
-        self.config.as_deref().ok_or(ModelError::NotInitialized)
+        self.config.as_deref().ok_or_else(not_initialized)
     }
 }
 

@@ -18,7 +18,7 @@ use crate::physics::{Accelerations, AirSpringError, SpringPoint, TyreForce};
 
 use super::ModelError;
 use super::config::{BOUNDARY_SNAP_FRACTION, Config, RoadInput, ulp};
-use super::exponential::{FilterVector, Propagator, combine};
+use super::exponential::{FilterVector, Propagator, combine, combine_filter};
 use super::rhs::{Excitation, ExternalInputs, Instant, RoadCubic};
 use super::state::{INT_AW2, INT_AW4, INT_FT2, INT_OFF, INT_Z2, State, VZ_S, VZ_U, WK, Z_S, Z_U};
 
@@ -237,29 +237,38 @@ fn exponential_substep<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
     };
     let h = prop.substep;
     let tyre = &cfg.car.tyre;
-    let cubic = cfg.road_cubic::<EXTERNAL_ROAD>(
-        t,
-        (h, prop.inv_substep),
-        road0.road(),
-        road1.road(),
-        external,
-    );
     let f_act_rate1 = cfg.lane_f_act_rate::<ACTUATED>(t + h, external);
     let contact = p.tyre.contact;
-    let (mech, w) = if contact {
-        (
-            &prop.contact,
-            std::array::from_fn::<f64, 4, _>(|j| tyre.k_t * cubic.q[j] + tyre.c_t * cubic.dq[j]),
-        )
+    let m0 = mechanical(y);
+    let (start, end) = (road0.road(), road1.road());
+    // The road over the substep: the internal road's samples go into their own columns (the
+    // tyre force of their Hermite interpolant, `Mechanics::free_road_hermite`); the external
+    // road's Taylor polynomials make the tyre force's cubic.
+    let external_cubic = EXTERNAL_ROAD
+        .then(|| cfg.road_cubic::<EXTERNAL_ROAD>(t, (h, prop.inv_substep), start, end, external));
+    let (mech, columns, w) = if contact {
+        match &external_cubic {
+            Some(cubic) => (
+                &prop.contact,
+                &prop.contact.free,
+                std::array::from_fn::<f64, 4, _>(|j| {
+                    tyre.k_t * cubic.q[j] + tyre.c_t * cubic.dq[j]
+                }),
+            ),
+            None => (
+                &prop.contact,
+                &prop.contact.free_road_hermite,
+                [start.q, start.dq, end.q, end.dq],
+            ),
+        }
     } else {
         match &prop.air {
-            Some(air) => (air, [-tyre.static_load, 0.0, 0.0, 0.0]),
+            Some(air) => (air, &air.free, [-tyre.static_load, 0.0, 0.0, 0.0]),
             None => return Ok(None),
         }
     };
-    let m0 = mechanical(y);
     let mut m1 = combine(
-        &mech.free,
+        columns,
         &[w[0], w[1], w[2], w[3], m0[0], m0[1], m0[2], m0[3]],
     );
     // The spring at the predicted end and its slopes, when there is a remainder to correct.
@@ -305,7 +314,7 @@ fn exponential_substep<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
         let mut u = [0.0; WK_STATES + 4];
         u[..WK_STATES].copy_from_slice(&y.as_slice()[WK..WK + WK_STATES]);
         u[WK_STATES..].copy_from_slice(&[p.a_s, h * p.jerk, p1.a_s, h * p1.jerk]);
-        x1 = combine(&f.columns, &u);
+        x1 = combine_filter(&f.columns, &u);
         p1 = with_filter(prop, p1, &FilterVector::from(x1));
         if in_window {
             let (a0, a1) = (p.a_w, p1.a_w);
@@ -321,8 +330,13 @@ fn exponential_substep<const EXTERNAL_ROAD: bool, const ACTUATED: bool>(
             );
             let (f0, f1) = (p.tyre.dynamic, p1.tyre.dynamic);
             let (df0, df1) = if contact {
-                let (q0, q1) = RoadCubic::rates(&cubic.q, prop.inv_substep);
-                let (d0, d1) = RoadCubic::rates(&cubic.dq, prop.inv_substep);
+                let ((q0, q1), (d0, d1)) = match &external_cubic {
+                    Some(cubic) => (
+                        RoadCubic::rates(&cubic.q, prop.inv_substep),
+                        RoadCubic::rates(&cubic.dq, prop.inv_substep),
+                    ),
+                    None => RoadCubic::hermite_rates(start, end, prop.inv_substep),
+                };
                 (
                     tyre.k_t * (q0 - m0[3]) + tyre.c_t * (d0 - p.a_u),
                     tyre.k_t * (q1 - m1[3]) + tyre.c_t * (d1 - p1.a_u),
