@@ -283,16 +283,13 @@ impl RoadProfile {
             f64::from(b[0]),
             f64::from(b[1]),
         );
-        // Cubic Hermite basis on [0, 1] and its derivative.
-        let t2 = t * t;
-        let t3 = t2 * t;
-        let q = (2.0 * t3 - 3.0 * t2 + 1.0) * q0
-            + (t3 - 2.0 * t2 + t) * m0
-            + (-2.0 * t3 + 3.0 * t2) * q1
-            + (t3 - t2) * m1;
-        let dq_dt = (6.0 * t2 - 6.0 * t) * (q0 - q1)
-            + (3.0 * t2 - 4.0 * t + 1.0) * m0
-            + (3.0 * t2 - 2.0 * t) * m1;
+        // The cubic Hermite interpolant on [0, 1], q0 + m0 t + c2 t^2 + c3 t^3, and its
+        // derivative, in Horner's form (half the operations of the basis polynomials).
+        let rise = q1 - q0;
+        let c2 = 3.0 * rise - (2.0 * m0 + m1);
+        let c3 = (m0 + m1) - 2.0 * rise;
+        let q = q0 + t * (m0 + t * (c2 + t * c3));
+        let dq_dt = m0 + t * (2.0 * c2 + t * (3.0 * c3));
         (q, dq_dt * self.inv_dx)
     }
 
