@@ -39,10 +39,18 @@ impl Simulation {
     /// current time. Only der(z_s) = vz_s of a cached evaluation changes with them: the laws
     /// read the inputs, not these states.
     #[cfg_attr(feature = "trivial-model", allow(dead_code))] // the trivial model steps no body
+    #[inline(always)]
     pub(super) fn follow_body(&mut self, cfg: &Config, external: &ExternalInputs) {
-        if !cfg.external_body() {
-            return;
+        if cfg.external_body() {
+            self.follow_external_body(cfg, external);
         }
+    }
+
+    /// [`Self::follow_body`]'s work, out of line (a step with the body's own states calls only
+    /// the test).
+    #[cfg_attr(feature = "trivial-model", allow(dead_code))]
+    #[inline(never)]
+    fn follow_external_body(&mut self, cfg: &Config, external: &ExternalInputs) {
         let body = cfg.excitation_at(self.time, external).body;
         self.y[Z_S] = body.z;
         self.y[VZ_S] = body.vz;

@@ -498,11 +498,14 @@ impl Simulation {
         t_end: f64,
         external: &ExternalInputs,
     ) -> Result<usize, ModelError> {
-        // Absolute, tied to the substep; never below what a double resolves at t_end.
-        let eps = (1e-9 * cfg.substep).max(8.0 * ulp(t_end));
+        // Absolute, tied to the substep; never below what a double resolves at t_end. (Neither
+        // is NaN, `ulp` of a non-finite time being infinite: a plain comparison, not `f64::max`
+        // with its NaN cases.)
+        let larger = |a: f64, b: f64| if a >= b { a } else { b };
+        let eps = larger(1e-9 * cfg.substep, 8.0 * ulp(t_end));
         // How far a boundary of the window or of an MTVV bin may move to the end of a substep
         // instead of cutting a sliver off it (see `BOUNDARY_SNAP_FRACTION`).
-        let snap = eps.max(BOUNDARY_SNAP_FRACTION * cfg.substep);
+        let snap = larger(eps, BOUNDARY_SNAP_FRACTION * cfg.substep);
         let mut substeps = 0;
         // Regular substeps first: most calls are nothing else.
         let lane = cfg
