@@ -515,6 +515,29 @@ impl Simulation {
         if let Some(prop) = lane {
             substeps += self.regular_run(cfg, prop, t_end, external, eps, snap)?;
         }
+        if t_end - self.time > eps {
+            return self.advance_further(cfg, t_end, external, (eps, snap), substeps);
+        }
+        Ok(substeps)
+    }
+
+    /// The rest of [`Self::advance`] after the regular substeps it began with (`substeps` of
+    /// them): the substeps cut short by a boundary or by the communication point, the ones in
+    /// which the tyre's contact changes, and the regular ones after them. Out of line, so that
+    /// a call that is regular substeps only runs no more than its test.
+    #[inline(never)]
+    fn advance_further(
+        &mut self,
+        cfg: &Config,
+        t_end: f64,
+        external: &ExternalInputs,
+        (eps, snap): (f64, f64),
+        mut substeps: usize,
+    ) -> Result<usize, ModelError> {
+        let lane = cfg
+            .propagator
+            .as_ref()
+            .filter(|_| cfg.road_node_interval.is_none());
         while t_end - self.time > eps {
             if substeps > 0
                 && let Some(prop) = lane
