@@ -381,7 +381,14 @@ impl Model {
     fn elapsed_at(&self, t: f64, resolution: f64) -> f64 {
         const LATTICE: f64 = 1e-6;
         let elapsed = t - self.start_time;
-        let clock = 2.0 * resolution.max(config::ulp(self.start_time));
+        // Neither is NaN (`ulp` of a non-finite time is infinite): a plain comparison.
+        let start_resolution = config::ulp(self.start_time);
+        let clock = 2.0
+            * if resolution >= start_resolution {
+                resolution
+            } else {
+                start_resolution
+            };
         if clock < LATTICE / 2.0 {
             let point = round(elapsed / LATTICE) * LATTICE;
             if (elapsed - point).abs() <= clock + 4.0 * config::ulp(elapsed) {

@@ -220,7 +220,10 @@ fn literal(cfg: &Config, sim: &Simulation, now: &Instantaneous, parameter_v: f64
     let t_w = sim.window_time;
     // One division for the four means.
     let inv_t_w = if t_w > 0.0 { 1.0 / t_w } else { 0.0 };
-    let mean = |integral: f64| integral.max(0.0) * inv_t_w;
+    // Integrals below zero by rounding (and NaN, as f64::max would) read as zero: plain
+    // comparisons, without f64::max's NaN cases.
+    let non_negative = |integral: f64| if integral > 0.0 { integral } else { 0.0 };
+    let mean = |integral: f64| non_negative(integral) * inv_t_w;
     let a_wb = mean(y[INT_AW2]).sqrt();
     let f_t_rms = mean(y[INT_FT2]).sqrt();
     Outputs {
@@ -246,7 +249,7 @@ fn literal(cfg: &Config, sim: &Simulation, now: &Instantaneous, parameter_v: f64
         F_t_rms: f_t_rms,
         comfortLevel: comfort::comfort_level(a_wb),
         // The fourth root as two square roots: no `powf` per step.
-        VDV: y[INT_AW4].max(0.0).sqrt().sqrt(),
+        VDV: non_negative(y[INT_AW4]).sqrt().sqrt(),
         MTVV: sim.running.maximum,
         crestFactor: if a_wb > 0.0 { sim.peak_a_w / a_wb } else { 0.0 },
         z_susp_rms: mean(y[INT_Z2]).sqrt(),

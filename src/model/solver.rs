@@ -850,7 +850,8 @@ impl Simulation {
                 break;
             }
             let (t_next, step) = if remaining <= h + eps {
-                (t_end, h.min(remaining))
+                // Neither is NaN: a plain comparison (f64::min's NaN cases cost more).
+                (t_end, if remaining < h { remaining } else { h })
             } else {
                 (t + h, h)
             };
@@ -927,7 +928,11 @@ impl Simulation {
             if hits_boundary {
                 self.running.close_bin();
             }
-            self.peak_a_w = self.peak_a_w.max(a_w.abs());
+            // a_w is finite (the substep checked it): a plain comparison.
+            let magnitude = a_w.abs();
+            if magnitude > self.peak_a_w {
+                self.peak_a_w = magnitude;
+            }
         }
     }
 }

@@ -332,6 +332,20 @@ struct Anchor {
     pressure_scale: f64,
 }
 
+/// Whether the volume and the area are both positive and finite, in two comparisons: the
+/// smaller above zero and the larger below infinity. Plain comparisons (`minsd`, `maxsd`), not
+/// `f64::min`/`max`, whose NaN cases cost six instructions each; both are linear in the stroke,
+/// so a NaN stroke makes both NaN, and then the smaller is NaN and the test fails.
+#[inline(always)]
+fn positive_and_finite(volume: f64, area: f64) -> bool {
+    let (smaller, larger) = if volume < area {
+        (volume, area)
+    } else {
+        (area, volume)
+    };
+    smaller > 0.0 && larger < f64::INFINITY
+}
+
 /// The air spring of eqs. 4 and 9 without a `powf` or a division per evaluation: the gas law
 /// `p = p_abs0 (V_0 / V)^n` is tabulated once, at initialization, on a lattice of strokes
 /// `z_k` (spacing 0.002 V_0 / alpha, from V_0 / 2 to 3 V_0), and between anchors it is the
@@ -454,8 +468,7 @@ impl FastSpring {
     pub fn at_with_slopes(&self, z: f64) -> Result<(SpringPoint, SpringSlopes), AirSpringError> {
         let s = &self.spring;
         let (volume, area) = (s.volume(z), s.a_0 - s.beta * z);
-        // Both positive and finite (NaN fails), in two comparisons.
-        if !(volume.min(area) > 0.0 && volume.max(area) < f64::INFINITY) {
+        if !positive_and_finite(volume, area) {
             return Err(self.domain_error(z));
         }
         match s.kind {
@@ -524,8 +537,7 @@ impl FastSpring {
         let dz = to - from;
         let (volume, area) = (s.volume(to), s.a_0 - s.beta * to);
         if !(dz.abs() <= self.move_reach
-            && volume.min(area) > 0.0
-            && volume.max(area) < f64::INFINITY
+            && positive_and_finite(volume, area)
             && point.pressure + slopes.pressure * dz > 0.0)
         {
             return self.at(to);
