@@ -333,9 +333,10 @@ struct Anchor {
 }
 
 /// Whether the volume and the area are both positive and finite, in two comparisons: the
-/// smaller above zero and the larger below infinity. Plain comparisons (`minsd`, `maxsd`), not
-/// `f64::min`/`max`, whose NaN cases cost six instructions each; both are linear in the stroke,
-/// so a NaN stroke makes both NaN, and then the smaller is NaN and the test fails.
+/// smaller above zero and the larger below infinity. Plain comparisons, not `f64::min`/`max`,
+/// whose NaN cases cost six instructions each. A NaN fails either way: `volume < area` is false
+/// with a NaN, so the NaN is the smaller (an `area` of NaN) or the larger (a `volume` of NaN),
+/// and both comparisons with a NaN are false.
 #[inline(always)]
 fn positive_and_finite(volume: f64, area: f64) -> bool {
     let (smaller, larger) = if volume < area {
@@ -566,6 +567,33 @@ impl FastSpring {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The domain test is `volume > 0 && area > 0`, both finite, for every pair, NaN included.
+    #[test]
+    fn the_domain_test_is_both_positive_and_finite() {
+        let values = [
+            f64::NAN,
+            f64::NEG_INFINITY,
+            -1.0,
+            -0.0,
+            0.0,
+            f64::MIN_POSITIVE,
+            1e-3,
+            2.0,
+            f64::MAX,
+            f64::INFINITY,
+        ];
+        for &volume in &values {
+            for &area in &values {
+                let expected = volume > 0.0 && area > 0.0 && volume.is_finite() && area.is_finite();
+                assert_eq!(
+                    positive_and_finite(volume, area),
+                    expected,
+                    "{volume} {area}"
+                );
+            }
+        }
+    }
 
     fn paper_spring(kind: AirSpringKind, beta: f64) -> AirSpring {
         AirSpring {
