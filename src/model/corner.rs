@@ -91,7 +91,7 @@ impl Model {
         }
         let (mut direction, now) = self.evaluation_now()?;
         let mut rates = [0.0; REAL_INPUTS.len()];
-        for (rate, d) in rates.iter_mut().zip(self.input_derivatives) {
+        for (rate, d) in rates.iter_mut().zip(self.input_derivatives()) {
             *rate = d[0];
         }
         if self.config()?.external_body() {

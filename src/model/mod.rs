@@ -147,6 +147,10 @@ pub(crate) const Z_BODY_INPUT: usize = 2;
 pub(crate) const VZ_BODY_INPUT: usize = 3;
 const _: () = assert!(REAL_INPUTS[Z_BODY_INPUT] == vr::z_body);
 const _: () = assert!(REAL_INPUTS[VZ_BODY_INPUT] == vr::vz_body);
+// The order `Model::track_mut` maps.
+const _: () = assert!(
+    REAL_INPUTS[0] == vr::q_in && REAL_INPUTS[1] == vr::dq_in && REAL_INPUTS[4] == vr::F_act
+);
 
 /// Position of a Real input in [`REAL_INPUTS`].
 pub fn real_input_index(value_reference: u32) -> Option<usize> {
@@ -157,9 +161,10 @@ pub fn real_input_index(value_reference: u32) -> Option<usize> {
 #[derive(Clone, Debug)]
 pub struct Model {
     pub variables: Variables,
-    /// First and second time derivatives of the Real inputs ([`REAL_INPUTS`]) for the next
-    /// step (0 = hold).
-    input_derivatives: [[f64; 2]; REAL_INPUTS.len()],
+    /// The Real inputs over the next step: the first and second time derivatives
+    /// ([`REAL_INPUTS`]; 0 = hold) set for it, kept here between steps; the values and the
+    /// anchor time are filled in when a step starts (the tracks are not copied per step).
+    external: ExternalInputs,
     start_time: f64,
     stop_time: Option<f64>,
     /// The time as the importer sees it: its last communication point (or fmi2SetTime), which
@@ -184,7 +189,7 @@ impl Model {
     pub fn new() -> Self {
         Model {
             variables: Variables::default(),
-            input_derivatives: [[0.0; 2]; REAL_INPUTS.len()],
+            external: ExternalInputs::default(),
             start_time: 0.0,
             stop_time: None,
             clock: 0.0,
@@ -404,52 +409,81 @@ impl Model {
     #[inline(always)]
     fn advance_to(&mut self, elapsed_end: f64, leave_outputs: bool) -> Result<usize, ModelError> {
         let cfg = self.config.as_deref().ok_or_else(not_initialized)?;
-        let external = self.external_inputs(self.sim.time);
+        {
+            let (inputs, external) = (&self.variables.inputs, &mut self.external);
+            external.t0 = self.sim.time;
+            external.q[0] = inputs.q_in;
+            external.dq[0] = inputs.dq_in;
+            external.z_body[0] = inputs.z_body;
+            external.vz_body[0] = inputs.vz_body;
+            external.f_act[0] = inputs.F_act;
+        }
+        let external = &self.external;
         // A corner module's body states start the step where the body model says.
-        self.sim.follow_body(cfg, &external);
-        let result = self.sim.advance(cfg, elapsed_end, &external);
-        self.sim.follow_body(cfg, &external);
+        self.sim.follow_body(cfg, external);
+        let result = self.sim.advance(cfg, elapsed_end, external);
+        self.sim.follow_body(cfg, external);
         self.outputs_after_step =
             leave_outputs && result.is_ok() && outputs::step_end(&self.sim).is_some();
         let result = result.and_then(|substeps| {
             if self.outputs_after_step {
                 return Ok(substeps);
             }
-            outputs::update_after_step(cfg, &self.sim, &external, &mut self.variables)
+            outputs::update_after_step(cfg, &self.sim, external, &mut self.variables)
                 .map(|()| substeps)
         });
         if result.is_err() {
             // Outputs describe the last valid state.
-            let _ = outputs::update(cfg, &self.sim, &external, &mut self.variables);
+            let _ = outputs::update(cfg, &self.sim, external, &mut self.variables);
         }
         // Input derivatives describe one step; the next one holds unless they are set again.
-        self.input_derivatives = [[0.0; 2]; REAL_INPUTS.len()];
+        self.restore_input_derivatives([[0.0; 2]; REAL_INPUTS.len()]);
         result
     }
 
     /// The Real inputs, with their derivatives, anchored at `t0` s since the start.
     fn external_inputs(&self, t0: f64) -> ExternalInputs {
-        let [q, dq, z_body, vz_body, f_act] = self.input_derivatives;
         let inputs = &self.variables.inputs;
-        let track = |value: f64, d: [f64; 2]| [value, d[0], d[1]];
+        let e = &self.external;
+        let track = |value: f64, t: &[f64; 3]| [value, t[1], t[2]];
         ExternalInputs {
             t0,
-            q: track(inputs.q_in, q),
-            dq: track(inputs.dq_in, dq),
-            z_body: track(inputs.z_body, z_body),
-            vz_body: track(inputs.vz_body, vz_body),
-            f_act: track(inputs.F_act, f_act),
+            q: track(inputs.q_in, &e.q),
+            dq: track(inputs.dq_in, &e.dq),
+            z_body: track(inputs.z_body, &e.z_body),
+            vz_body: track(inputs.vz_body, &e.vz_body),
+            f_act: track(inputs.F_act, &e.f_act),
+        }
+    }
+
+    /// The track of input `input` (its index in [`REAL_INPUTS`]): value, first and second
+    /// derivative.
+    fn track_mut(&mut self, input: usize) -> Option<&mut [f64; 3]> {
+        let e = &mut self.external;
+        match input {
+            0 => Some(&mut e.q),
+            1 => Some(&mut e.dq),
+            Z_BODY_INPUT => Some(&mut e.z_body),
+            VZ_BODY_INPUT => Some(&mut e.vz_body),
+            4 => Some(&mut e.f_act),
+            _ => None,
         }
     }
 
     /// The input derivatives in force for the next step, [first, second] per input of
     /// [`REAL_INPUTS`].
     pub fn input_derivatives(&self) -> [[f64; 2]; REAL_INPUTS.len()] {
-        self.input_derivatives
+        let e = &self.external;
+        [e.q, e.dq, e.z_body, e.vz_body, e.f_act].map(|t| [t[1], t[2]])
     }
 
     pub fn restore_input_derivatives(&mut self, derivatives: [[f64; 2]; REAL_INPUTS.len()]) {
-        self.input_derivatives = derivatives;
+        for (input, [first, second]) in derivatives.into_iter().enumerate() {
+            if let Some(track) = self.track_mut(input) {
+                track[1] = first;
+                track[2] = second;
+            }
+        }
     }
 
     /// fmi2SetRealInputDerivatives: the `order`-th time derivative of input `value_reference`
@@ -480,9 +514,8 @@ impl Model {
             return Err(format!("derivative value {value} is not finite"));
         }
         if let Some(slot) = self
-            .input_derivatives
-            .get_mut(input)
-            .and_then(|d| d.get_mut(order as usize - 1))
+            .track_mut(input)
+            .and_then(|track| track.get_mut(order as usize))
         {
             *slot = value;
         }

@@ -33,7 +33,7 @@ impl Model {
         }
         let sim = &self.sim;
         let (bins, completed, current, maximum) = sim.running.parts();
-        let d = self.input_derivatives;
+        let d = self.input_derivatives();
         let mut push = |name: &str, value: Value| fields.push((name.to_string(), value));
         push("model.start_time", Value::Reals(vec![self.start_time]));
         push(
@@ -130,17 +130,16 @@ impl Model {
         m.stop_time = fields
             .boolean("model.stop_time_defined")?
             .then_some(fields.real("model.stop_time")?);
+        let mut derivatives = m.input_derivatives();
         if let [a, b, c, d] = *fields.reals("model.input_derivatives", 4)? {
-            m.input_derivatives[0] = [a, b];
-            m.input_derivatives[1] = [c, d];
+            derivatives[0] = [a, b];
+            derivatives[1] = [c, d];
         }
         let corner = fields.reals("model.corner_input_derivatives", 6)?;
-        for (slot, pair) in m.input_derivatives[2..]
-            .iter_mut()
-            .zip(corner.chunks_exact(2))
-        {
+        for (slot, pair) in derivatives[2..].iter_mut().zip(corner.chunks_exact(2)) {
             *slot = [pair[0], pair[1]];
         }
+        m.restore_input_derivatives(derivatives);
         // Every decoded number as strictly as the call that could have set it.
         let invalid = |message: String| Err(FormatError::Invalid(message));
         if !m.start_time.is_finite() {
@@ -154,7 +153,12 @@ impl Model {
                 m.start_time
             ));
         }
-        if !m.input_derivatives.iter().flatten().all(|v| v.is_finite()) {
+        if !m
+            .input_derivatives()
+            .iter()
+            .flatten()
+            .all(|v| v.is_finite())
+        {
             return invalid("model.input_derivatives are not finite".into());
         }
         let initialized = fields.boolean("model.initialized")?;
