@@ -95,9 +95,10 @@ impl RoadCubic {
         (c[1] * inv_h, (c[1] + 2.0 * c[2] + 3.0 * c[3]) * inv_h)
     }
 
-    /// For the cubic Hermite interpolant of `start` and `end` over a substep of `1 / inv_h` s: its rate at both ends (the samples' own dq) and the rate of its dq
-    /// there (q'' of the cubic, `6 (q_1 - q_0) / h^2 - (4 dq_0 + 2 dq_1) / h` at the start and
-    /// `6 (q_0 - q_1) / h^2 + (2 dq_0 + 4 dq_1) / h` at the end).
+    /// For the cubic Hermite interpolant of `start` and `end` over a substep of `h = 1 / inv_h`
+    /// s: its rate at both ends (the samples' own dq) and the rate of its dq there (q'' of the
+    /// cubic, `6 (q_1 - q_0) / h^2 - (4 dq_0 + 2 dq_1) / h` at the start and `6 (q_0 - q_1) /
+    /// h^2 + (2 dq_0 + 4 dq_1) / h` at the end).
     #[inline(always)]
     pub fn hermite_rates(start: RoadPoint, end: RoadPoint, inv_h: f64) -> ((f64, f64), (f64, f64)) {
         let chord = 6.0 * (end.q - start.q) * inv_h;
