@@ -349,7 +349,8 @@ mod tests {
         let mut model = crate::model::Model::new();
         model.setup_experiment(0.0, None);
         model.initialize().unwrap();
-        let car = model.config.as_ref().unwrap().car.clone();
+        let cfg = model.config.as_deref().unwrap();
+        let car = cfg.car.clone();
         let k_air0 = car.air_spring.design_height_stiffness();
         let h = 1e-3;
         let mech = Mechanics::new(&car, k_air0, true, h);
@@ -359,7 +360,17 @@ mod tests {
             [-2e-2, 1.5, -1.9e-2, 1.4],
             [3e-4, -0.2, 2.5e-4, 0.1],
         ] {
-            let w = tyre_force_of_hermite(car.tyre.k_t, car.tyre.c_t, h, data);
+            // The tyre force's cubic as the solver's general path builds it for this road.
+            let point = |q: f64, dq: f64| crate::physics::RoadPoint { q, dq };
+            let cubic = cfg.road_cubic::<false>(
+                0.0,
+                (h, 1.0 / h),
+                point(data[0], data[1]),
+                point(data[2], data[3]),
+                &crate::model::ExternalInputs::default(),
+            );
+            let w: [f64; 4] =
+                std::array::from_fn(|j| car.tyre.k_t * cubic.q[j] + car.tyre.c_t * cubic.dq[j]);
             let state = [1e-3, -0.02, 4e-4, 0.3];
             let by_monomials = combine(
                 &mech.free,
