@@ -358,6 +358,10 @@ mod tests {
     /// the same samples (the fast lane's internal road takes the former).
     #[test]
     fn hermite_rates_are_the_road_cubic_s() {
+        let mut model = crate::model::Model::new();
+        model.setup_experiment(0.0, None);
+        model.initialize().unwrap();
+        let cfg = model.config.as_deref().unwrap();
         let h = 1e-3;
         let inv_h = 1.0 / h;
         for (start, end) in [
@@ -366,44 +370,26 @@ mod tests {
             ((0.0, 0.0), (0.0, 0.0)),
             ((3e-4, -0.2), (1e-4, -0.25)),
         ] {
-            let (start, end) = (
-                RoadPoint {
-                    q: start.0,
-                    dq: start.1,
-                },
-                RoadPoint {
-                    q: end.0,
-                    dq: end.1,
-                },
+            let point = |(q, dq): (f64, f64)| RoadPoint { q, dq };
+            let (start, end) = (point(start), point(end));
+            let road =
+                cfg.road_cubic::<false>(0.0, (h, inv_h), start, end, &ExternalInputs::default());
+            let cubic = (
+                RoadCubic::rates(&road.q, inv_h),
+                RoadCubic::rates(&road.dq, inv_h),
             );
-            let (q0, q1, r0, r1) = (start.q, end.q, h * start.dq, h * end.dq);
-            let q = [
-                q0,
-                r0,
-                3.0 * (q1 - q0) - 2.0 * r0 - r1,
-                2.0 * (q0 - q1) + r0 + r1,
-            ];
-            let dq = [q[1] * inv_h, 2.0 * q[2] * inv_h, 3.0 * q[3] * inv_h, 0.0];
-            let cubic = (RoadCubic::rates(&q, inv_h), RoadCubic::rates(&dq, inv_h));
             let hermite = RoadCubic::hermite_rates(start, end, inv_h);
             let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-10 * scale;
             let scale = 1.0 + (start.dq.abs() + end.dq.abs()) * inv_h;
-            assert!(
-                close(cubic.0.0, hermite.0.0, scale),
-                "{cubic:?} {hermite:?}"
-            );
-            assert!(
-                close(cubic.0.1, hermite.0.1, scale),
-                "{cubic:?} {hermite:?}"
-            );
-            assert!(
-                close(cubic.1.0, hermite.1.0, scale),
-                "{cubic:?} {hermite:?}"
-            );
-            assert!(
-                close(cubic.1.1, hermite.1.1, scale),
-                "{cubic:?} {hermite:?}"
-            );
+            let pairs = [
+                (cubic.0.0, hermite.0.0),
+                (cubic.0.1, hermite.0.1),
+                (cubic.1.0, hermite.1.0),
+                (cubic.1.1, hermite.1.1),
+            ];
+            for (a, b) in pairs {
+                assert!(close(a, b, scale), "{cubic:?} {hermite:?}");
+            }
         }
     }
 }
