@@ -31,7 +31,9 @@
 use nalgebra::{DMatrix, Matrix4, SMatrix, SVector, Vector4};
 
 use crate::comfort::{WK_STATES, WkFilter};
-use crate::physics::{FastSpring, QuarterCar};
+use crate::physics::{FastSpring, QuarterCar, RoadPoint};
+
+use super::rhs::RoadCubic;
 
 pub(super) type FilterVector = SVector<f64, WK_STATES>;
 type FilterMatrix = SMatrix<f64, WK_STATES, WK_STATES>;
@@ -155,22 +157,6 @@ pub(super) struct Mechanics {
     pub free_road_hermite: [[f64; 4]; 8],
 }
 
-/// The monomial coefficients, in the substep's fraction `s`, of the tyre force `k_t q(s) +
-/// c_t dq(s)` when `q` is the cubic Hermite interpolant of the road data `(q_0, dq_0, q_1,
-/// dq_1)` over a substep of `h` s and `dq` its time derivative (as
-/// [`super::config::Config::road_cubic`] builds them for the internal road).
-fn tyre_force_of_hermite(k_t: f64, c_t: f64, h: f64, [q0, dq0, q1, dq1]: [f64; 4]) -> [f64; 4] {
-    let (r0, r1) = (h * dq0, h * dq1);
-    let q = [
-        q0,
-        r0,
-        3.0 * (q1 - q0) - 2.0 * r0 - r1,
-        2.0 * (q0 - q1) + r0 + r1,
-    ];
-    let dq = [q[1] / h, 2.0 * q[2] / h, 3.0 * q[3] / h, 0.0];
-    std::array::from_fn(|j| k_t * q[j] + c_t * dq[j])
-}
-
 impl Mechanics {
     fn new(car: &QuarterCar, k_air0: f64, contact: bool, h: f64) -> Self {
         let a = car.linearisation(k_air0, contact);
@@ -182,14 +168,17 @@ impl Mechanics {
         let phi: Matrix4<f64> = phi;
         let [r0, r1, r2, r3] = remainder;
         // Column k of the road data's responses: the tyre force's coefficients for the unit
-        // datum k, through the monomials' responses.
+        // datum k (of q_0, dq_0, q_1, dq_1), through the monomials' responses.
         let road_hermite = |k: usize| -> [f64; 4] {
-            let w = tyre_force_of_hermite(
-                car.tyre.k_t,
-                car.tyre.c_t,
-                h,
-                std::array::from_fn(|i| if i == k { 1.0 } else { 0.0 }),
+            let unit: [f64; 4] = std::array::from_fn(|i| if i == k { 1.0 } else { 0.0 });
+            let point = |q: f64, dq: f64| RoadPoint { q, dq };
+            let cubic = RoadCubic::hermite(
+                point(unit[0], unit[1]),
+                point(unit[2], unit[3]),
+                (h, 1.0 / h),
             );
+            let w: [f64; 4] =
+                std::array::from_fn(|j| car.tyre.k_t * cubic.q[j] + car.tyre.c_t * cubic.dq[j]);
             (0..4).map(|j| tyre[j] * w[j]).sum::<Vector4<f64>>().into()
         };
         Mechanics {

@@ -89,6 +89,23 @@ pub(super) struct RoadCubic {
 }
 
 impl RoadCubic {
+    /// The cubic Hermite interpolant of the samples `start` and `end` over a substep of `h` s
+    /// (`inv_h` = 1 / h) and its time rate: the internal road between two grid nodes.
+    #[inline(always)]
+    pub fn hermite(start: RoadPoint, end: RoadPoint, (h, inv_h): (f64, f64)) -> Self {
+        let (q0, q1, r0, r1) = (start.q, end.q, h * start.dq, h * end.dq);
+        let q = [
+            q0,
+            r0,
+            3.0 * (q1 - q0) - 2.0 * r0 - r1,
+            2.0 * (q0 - q1) + r0 + r1,
+        ];
+        RoadCubic {
+            q,
+            dq: [q[1] * inv_h, 2.0 * q[2] * inv_h, 3.0 * q[3] * inv_h, 0.0],
+        }
+    }
+
     /// d/dt of `c` at the substep's start and end, for a substep of `1 / inv_h` s.
     #[inline]
     pub fn rates(c: &[f64; 4], inv_h: f64) -> (f64, f64) {
@@ -266,17 +283,7 @@ impl Config {
     ) -> RoadCubic {
         match &self.road {
             RoadInput::Internal { .. } if !EXTERNAL_ROAD => {
-                let (q0, q1, r0, r1) = (start.q, end.q, h * start.dq, h * end.dq);
-                let q = [
-                    q0,
-                    r0,
-                    3.0 * (q1 - q0) - 2.0 * r0 - r1,
-                    2.0 * (q0 - q1) + r0 + r1,
-                ];
-                RoadCubic {
-                    q,
-                    dq: [q[1] * inv_h, 2.0 * q[2] * inv_h, 3.0 * q[3] * inv_h, 0.0],
-                }
+                RoadCubic::hermite(start, end, (h, inv_h))
             }
             _ => {
                 let tau = t - external.t0;
