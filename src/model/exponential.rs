@@ -18,10 +18,10 @@
 //! both ends, which is the road itself between two nodes of the internal grid, and the external
 //! road's Taylor polynomial exactly. For the internal road the tyre force of that interpolant is
 //! linear in the four samples, so its responses are columns of their own
-//! (`Mechanics::free_road_hermite`) and a substep takes the samples as they are. The remainder is a cubic Hermite interpolant of its values
-//! and time derivatives at both ends; the end is predicted with the remainder extrapolated
-//! linearly and corrected once (the correction's own error is `(k_air - k_air0) h^2 / m_s`
-//! times the first, below 1e-8 of it).
+//! (`Mechanics::free_road_hermite`) and a substep takes the samples as they are. The remainder
+//! is a cubic Hermite interpolant of its values and time derivatives at both ends; the end is
+//! predicted with the remainder extrapolated linearly and corrected once (the correction's own
+//! error is `(k_air - k_air0) h^2 / m_s` times the first, below 1e-8 of it).
 //!
 //! The Wk filter is linear too and driven by the body acceleration, a cubic Hermite in its values
 //! and jerks at both ends: exact discrete filter. The statistics integrals use the corrected
