@@ -335,10 +335,7 @@ mod tests {
     /// columns, for data of every magnitude a road has.
     #[test]
     fn road_hermite_columns_are_the_tyre_force_s_responses() {
-        let mut model = crate::model::Model::new();
-        model.setup_experiment(0.0, None);
-        model.initialize().unwrap();
-        let cfg = model.config.as_deref().unwrap();
+        let cfg = &*super::super::default_config();
         let car = cfg.car.clone();
         let k_air0 = car.air_spring.design_height_stiffness();
         let h = 1e-3;

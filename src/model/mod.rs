@@ -559,6 +559,16 @@ impl Model {
     }
 }
 
+/// The configuration of a model initialized at the defaults (for tests of the parts that take
+/// a `Config`).
+#[cfg(test)]
+fn default_config() -> Arc<Config> {
+    let mut model = Model::new();
+    model.setup_experiment(0.0, None);
+    model.initialize().unwrap();
+    model.config.unwrap()
+}
+
 #[cfg(test)]
 mod round_tests {
     #[test]

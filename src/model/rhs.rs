@@ -365,10 +365,7 @@ mod tests {
     /// the same samples (the fast lane's internal road takes the former).
     #[test]
     fn hermite_rates_are_the_road_cubic_s() {
-        let mut model = crate::model::Model::new();
-        model.setup_experiment(0.0, None);
-        model.initialize().unwrap();
-        let cfg = model.config.as_deref().unwrap();
+        let cfg = &*super::super::default_config();
         let h = 1e-3;
         let inv_h = 1.0 / h;
         for (start, end) in [
