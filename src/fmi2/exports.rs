@@ -29,6 +29,7 @@ use super::error::{Error, refuse};
 use super::instance::{Header, Instance};
 use super::logging::{self, Category};
 use super::model_api::{FmuModel, Scalar};
+use super::published;
 use super::registry::{self, Lease, Refusal, Tagged};
 use crate::c_args::{slice, slice_mut, string};
 use crate::model_description::BaseType;
@@ -124,6 +125,9 @@ fn guard<M: FmuModel>(
     // The status is made inside: catch_unwind then passes a small value, not the Result.
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         let inst = lease.instance();
+        // Any call may change what a read gives: readers without the busy bit fall back to
+        // this guarded path until a read or a step publishes again.
+        inst.publisher.withdraw();
         inst.log_call(call);
         let result = inst.check_state(call).and_then(|()| {
             if call.evaluates_model() && inst.state == State::InitializationMode {
@@ -460,6 +464,60 @@ macro_rules! setter {
 /// FMI 2.0 arguments: `vr` and `value` point to `nvr` elements.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: FMI 2.0 contract on vr / value.
+    if unsafe { get_published_reals(c, vr, nvr, value) } {
+        return OK;
+    }
+    // SAFETY: as the caller's.
+    unsafe { get_reals_guarded(c, vr, nvr, value) }
+}
+
+/// fmi2GetReal from the values the instance published after its last step or read
+/// ([`published`]), if no call changed anything since: true if it answered.
+///
+/// # Safety
+/// FMI 2.0 contract on `vr` / `value` (`nvr` elements each unless null).
+#[inline(always)]
+unsafe fn get_published_reals(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> bool {
+    if !(1..=published::SLOTS).contains(&nvr) || vr.is_null() || value.is_null() {
+        return false;
+    }
+    let Some(peek) = registry::peek(c) else {
+        return false;
+    };
+    if peek.tag() != QuarterCar::TAG && peek.tag() != VehicleBody::TAG {
+        return false;
+    }
+    // SAFETY: the caller's contract, neither pointer null.
+    let (vrs, values) = unsafe {
+        (
+            std::slice::from_raw_parts(vr, nvr),
+            std::slice::from_raw_parts_mut(value, nvr),
+        )
+    };
+    if peek.block().read(vrs, values) && peek.unchanged() {
+        peek.block().mark_read();
+        return true;
+    }
+    false
+}
+
+/// fmi2GetReal through the guard (which publishes the values again for the next call).
+///
+/// # Safety
+/// As fmi2GetReal.
+#[inline(never)]
+unsafe fn get_reals_guarded(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     nvr: usize,

@@ -14,6 +14,7 @@ use super::calls::{Call, Cell, Condition, Kind, State};
 use super::error::{Error, refuse};
 use super::logging::{self, Category};
 use super::model_api::{FmuModel, Scalar};
+use super::published::Publisher;
 use crate::model_description::{BaseType, Causality, Variability, VariableInfo};
 use crate::state_format::{self, Fields, Value};
 
@@ -74,6 +75,9 @@ pub struct Instance<M: FmuModel> {
     outputs_read: bool,
     /// Addresses of the FMU states this instance handed out and has not freed.
     snapshots: HashSet<usize>,
+    /// The values of the variables fmi2GetReal read last, published after a step or a read
+    /// for the next reads to take without the busy bit ([`super::published`]).
+    pub(super) publisher: Publisher,
 }
 
 impl<M: FmuModel> Instance<M> {
@@ -88,6 +92,7 @@ impl<M: FmuModel> Instance<M> {
             outputs_stale: false,
             outputs_read: true,
             snapshots: HashSet::new(),
+            publisher: Publisher::detached(),
         }
     }
 
@@ -321,13 +326,37 @@ impl<M: FmuModel> Instance<M> {
             return self.get_reals_in_general(vrs, out);
         }
         self.refresh_stale_outputs()?;
+        let mut publishable = true;
         for (&vr, slot) in vrs.iter().zip(out.iter_mut()) {
             *slot = match self.model.read_real(vr) {
                 Some(v) => v,
-                None => self.read_one_real(vr)?,
+                None => {
+                    publishable = false;
+                    self.read_one_real(vr)?
+                }
             };
         }
+        if publishable && self.may_publish() {
+            self.publisher.want(vrs);
+            self.publish();
+        }
         Ok(())
+    }
+
+    /// Whether a read now gives [`FmuModel::read_real`]'s values with nothing else to do (no
+    /// refresh, no log line), so that they may be published for reads without the busy bit.
+    #[inline(always)]
+    fn may_publish(&self) -> bool {
+        self.kind == Kind::CoSimulation
+            && self.state == State::StepComplete
+            && !self.outputs_stale
+            && !self.is_enabled(Category::Calls)
+    }
+
+    #[inline(never)]
+    fn publish(&mut self) {
+        let model = &self.model;
+        self.publisher.publish(|vr| model.read_real(vr));
     }
 
     /// fmi2GetReal where the model may have to be brought up to date first.
@@ -562,8 +591,9 @@ impl<M: FmuModel> Instance<M> {
         if !(h > 0.0 && h <= f64::MAX && (current + h).abs() <= f64::MAX) {
             return Err(invalid_step(h));
         }
-        let leave_outputs = !std::mem::replace(&mut self.outputs_read, false);
-        let result = self.model.do_step(current, h, leave_outputs);
+        // Read since the last step, through the guarded call or the published values.
+        let read = std::mem::replace(&mut self.outputs_read, false) | self.publisher.take_read();
+        let result = self.model.do_step(current, h, !read);
         // A step that ran (or was cut by a Discard) left the outputs at its end, or to the
         // first read.
         if !matches!(result, Err(Error::Refused(_))) {
@@ -573,6 +603,9 @@ impl<M: FmuModel> Instance<M> {
             Ok(substeps) => {
                 if self.is_enabled(Category::Solver) {
                     self.log_step(current, h, substeps);
+                }
+                if read && self.publisher.wants_any() && self.may_publish() {
+                    self.publish();
                 }
                 Ok(())
             }

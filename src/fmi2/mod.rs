@@ -8,6 +8,7 @@
 //! - [`instance`]: one instance around any model: state, logger, FMU states, call bodies;
 //! - [`registry`]: the live instances and their busy flags (pointers are checked before they
 //!   are read; concurrent calls on one instance are refused);
+//! - [`published`]: the values fmi2GetReal reads without the busy flag (a sequence lock);
 //! - [`exports`]: the `#[no_mangle]` C functions, each a [`calls::Call`] run through one guard
 //!   that checks the table, catches panics (fmi2Fatal) and logs errors.
 //!
@@ -29,6 +30,7 @@ mod exports;
 pub mod instance;
 mod logging;
 pub mod model_api;
+mod published;
 mod quarter_car;
 pub(crate) mod registry;
 mod vehicle_body;

@@ -36,6 +36,7 @@ use fmi::fmi2::binding::fmi2Component;
 
 use super::instance::{Header, Instance};
 use super::model_api::FmuModel;
+use super::published::Published;
 
 /// Where a refused call's log line goes: the instance's logger, reachable without the instance
 /// (another thread may be using it, or freeing it).
@@ -112,6 +113,9 @@ impl Entry {
 const _: () = assert!(std::mem::size_of::<Entry>() == ENTRY_BYTES);
 
 static TABLE: [Entry; CAPACITY] = [const { Entry::new() }; CAPACITY];
+/// Each entry's published values ([`super::published`]), beside the table: a reader without
+/// the busy bit reads only these atomics, which are never freed.
+static PUBLISHED: [Published; CAPACITY] = [const { Published::new() }; CAPACITY];
 /// Where the search for a free entry starts: round-robin.
 static NEXT: AtomicUsize = AtomicUsize::new(0);
 /// Serialises the rare paths: freeing, busy refusals.
@@ -152,11 +156,64 @@ pub enum Refusal {
 /// The entry `c` names and the generation its low bits carry, if it points into the table.
 #[inline(always)]
 fn entry_of(c: fmi2Component) -> Option<(&'static Entry, usize)> {
+    entry_at(c).map(|(entry, _, generation)| (entry, generation))
+}
+
+/// [`entry_of`] with the entry's index.
+#[inline(always)]
+fn entry_at(c: fmi2Component) -> Option<(&'static Entry, usize, usize)> {
     let base = TABLE.as_ptr() as usize;
     let offset = (c as usize).wrapping_sub(base);
     // One comparison for both sides: below the table, the difference wraps to a huge number.
-    let entry = TABLE.get(offset / ENTRY_BYTES)?;
-    Some((entry, offset % ENTRY_BYTES))
+    let index = offset / ENTRY_BYTES;
+    let entry = TABLE.get(index)?;
+    Some((entry, index, offset % ENTRY_BYTES))
+}
+
+/// What a read without the busy bit saw of an entry ([`peek`]).
+pub struct Peek {
+    entry: &'static Entry,
+    block: &'static Published,
+    state: u64,
+}
+
+/// The entry `c` names, if it is a live, idle instance of the generation the pointer carries
+/// (of any model: [`Peek::tag`] says which), for a read of its [`Published`] block without
+/// the busy bit. One load; nothing else is read or written.
+#[inline(always)]
+pub fn peek(c: fmi2Component) -> Option<Peek> {
+    let (entry, index, generation) = entry_at(c)?;
+    let state = entry.state.load(Ordering::Acquire);
+    if !is_live_as(state, generation) || state & (BUSY | CLAIMED) != 0 {
+        return None;
+    }
+    Some(Peek {
+        entry,
+        block: PUBLISHED.get(index)?,
+        state,
+    })
+}
+
+impl Peek {
+    /// The [`Tagged::TAG`] (or [`Registered::TAG`]) of the entry's model.
+    #[inline(always)]
+    pub fn tag(&self) -> u8 {
+        ((self.state & MODEL_MASK) >> MODEL_SHIFT) as u8
+    }
+
+    #[inline(always)]
+    pub fn block(&self) -> &'static Published {
+        self.block
+    }
+
+    /// Whether the entry is still as peeked: the same instance, and no call took the busy bit
+    /// and gave it back meanwhile without the block's stamp showing it (every call that can
+    /// change a value withdraws the block first). After the block's read, whose fence orders
+    /// this load after the values'.
+    #[inline(always)]
+    pub fn unchanged(&self) -> bool {
+        self.entry.state.load(Ordering::Relaxed) == self.state
+    }
 }
 
 /// Whether `state` is a live instance of the generation a pointer carries.
@@ -171,12 +228,11 @@ fn is_live_as(state: u64, pointer_generation: usize) -> bool {
 pub fn register<M: Tagged>(instance: Instance<M>) -> fmi2Component {
     const { assert!(M::TAG >= 1 && M::TAG <= 15, "a model tag is 1 to 15") };
     let header = Arc::clone(&instance.header);
-    let raw = Box::into_raw(Box::new(instance));
-    match register_entry(raw.cast(), M::TAG, header) {
-        Some(address) => address as fmi2Component,
-        None => {
-            // SAFETY: `raw` came from Box::into_raw above and no entry holds it.
-            let instance = unsafe { Box::from_raw(raw) };
+    match register_entry(Box::new(instance), M::TAG, header, |instance, block| {
+        instance.publisher.attach(block);
+    }) {
+        Ok(address) => address as fmi2Component,
+        Err(instance) => {
             refused_full(&*instance.header, "fmi2Instantiate", "fmi2FreeInstance");
             std::ptr::null_mut()
         }
@@ -191,13 +247,11 @@ pub fn register_as<T: Registered>(
     (instantiate, free): (&str, &str),
 ) -> Result<*mut std::ffi::c_void, T> {
     const { assert!(T::TAG >= 1 && T::TAG <= 15, "a model tag is 1 to 15") };
-    let raw = Box::into_raw(Box::new(instance));
-    match register_entry(raw.cast(), T::TAG, Arc::clone(&log)) {
-        Some(address) => Ok(address as *mut std::ffi::c_void),
-        None => {
+    match register_entry(Box::new(instance), T::TAG, Arc::clone(&log), |_, _| {}) {
+        Ok(address) => Ok(address as *mut std::ffi::c_void),
+        Err(instance) => {
             refused_full(&*log, instantiate, free);
-            // SAFETY: `raw` came from Box::into_raw above and no entry holds it.
-            Err(*unsafe { Box::from_raw(raw) })
+            Err(*instance)
         }
     }
 }
@@ -210,13 +264,19 @@ fn refused_full(log: &dyn RefusalLog, instantiate: &str, free: &str) {
     ));
 }
 
-/// Takes a free entry for the boxed instance `raw` of the model tagged `tag`: the address the
-/// importer gets, or None if `CAPACITY` instances are live.
-fn register_entry(raw: *mut (), tag: u8, header: Arc<dyn RefusalLog>) -> Option<usize> {
+/// Takes a free entry for `instance`, of the model tagged `tag`: the address the importer
+/// gets, or the instance back if `CAPACITY` instances are live. `prepare` gets the instance
+/// and the entry's (reset) [`Published`] block before the entry becomes live.
+fn register_entry<T>(
+    mut instance: Box<T>,
+    tag: u8,
+    header: Arc<dyn RefusalLog>,
+    prepare: impl FnOnce(&mut T, &'static Published),
+) -> Result<usize, Box<T>> {
     let start = NEXT.fetch_add(1, Ordering::Relaxed);
     for k in 0..CAPACITY {
         let index = start.wrapping_add(k) % CAPACITY;
-        let Some(entry) = TABLE.get(index) else {
+        let (Some(entry), Some(block)) = (TABLE.get(index), PUBLISHED.get(index)) else {
             continue;
         };
         let state = entry.state.load(Ordering::Relaxed);
@@ -229,19 +289,22 @@ fn register_entry(raw: *mut (), tag: u8, header: Arc<dyn RefusalLog>) -> Option<
             continue;
         }
         let generation = (state >> GENERATION_SHIFT).wrapping_add(1);
+        // A reader of the block's last instance fails (the state word changes below).
+        block.reset();
+        prepare(&mut instance, block);
         // SAFETY: CLAIMED is ours: no other thread reads or writes these cells until LIVE is
         // set below (acquire needs LIVE, a busy refusal needs LIVE, free needs BUSY).
         unsafe {
-            *entry.instance.get() = raw;
+            *entry.instance.get() = Box::into_raw(instance).cast();
             *entry.header.get() = Some(header);
         }
         entry.state.store(
             generation << GENERATION_SHIFT | u64::from(tag) << MODEL_SHIFT | LIVE,
             Ordering::Release,
         );
-        return Some(entry as *const Entry as usize + (generation as usize & POINTER_GENERATION));
+        return Ok(entry as *const Entry as usize + (generation as usize & POINTER_GENERATION));
     }
-    None
+    Err(instance)
 }
 
 /// The header of the live entry for the log line of a refused call, read under `SLOW` so that

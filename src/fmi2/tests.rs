@@ -1396,3 +1396,185 @@ fn a_step_leaves_its_outputs_to_the_first_read_only_after_an_unread_step() {
     step(4);
     assert!(pending());
 }
+
+// ---------------------------------------------------------------------------------------------
+// fmi2GetReal without the busy bit (`published`)
+// ---------------------------------------------------------------------------------------------
+
+/// Whether the instance holds published values of `vrs` now (a read without the busy bit would
+/// answer), and those values.
+fn published(c: fmi2Component, vrs: &[u32]) -> Option<Vec<f64>> {
+    let peek = registry::peek(c)?;
+    let mut out = vec![f64::NAN; vrs.len()];
+    (peek.block().read(vrs, &mut out) && peek.unchanged()).then_some(out)
+}
+
+fn get_reals(c: fmi2Component, vrs: &[u32]) -> Vec<f64> {
+    let mut out = vec![f64::NAN; vrs.len()];
+    assert_eq!(
+        unsafe { fmi2GetReal(c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) },
+        OK
+    );
+    out
+}
+
+/// A master that reads the same outputs after every step gets them without the busy bit from
+/// the second step on, bit for bit what the guarded read gives (nine values in one call, more
+/// than a block holds, always take the guarded path).
+#[test]
+fn reads_without_the_busy_bit_are_the_guarded_reads() {
+    let (fast, guarded) = (Fmu::new(Kind::CoSimulation), Fmu::new(Kind::CoSimulation));
+    fast.exit();
+    guarded.exit();
+    let few = [vr::a_s, vr::F_t, vr::z_susp];
+    let nine = [
+        vr::a_s,
+        vr::F_t,
+        vr::z_susp,
+        vr::a_u,
+        vr::z_s,
+        vr::z_u,
+        vr::vz_s,
+        vr::vz_u,
+        vr::a_wb,
+    ];
+    for i in 0..300 {
+        for f in [&fast, &guarded] {
+            assert_eq!(unsafe { fmi2DoStep(f.c, f64::from(i) * 1e-3, 1e-3, 1) }, OK);
+        }
+        if i > 0 {
+            assert_eq!(
+                published(fast.c, &few).as_deref(),
+                Some(&get_reals(guarded.c, &nine)[..3]),
+                "step {i}: the step published the values read after the last one"
+            );
+        }
+        assert!(published(guarded.c, &nine[..1]).is_none(), "nine never fit");
+        let expected = get_reals(guarded.c, &nine);
+        assert_eq!(get_reals(fast.c, &few), expected[..3]);
+        // A subset, in another order, and one value alone: from the same block.
+        assert_eq!(
+            get_reals(fast.c, &[vr::z_susp, vr::a_s]),
+            [expected[2], expected[0]]
+        );
+        assert_eq!(fast.get_real(vr::F_t), (OK, expected[1]));
+        // A variable not published is read through the guard, and published from then on.
+        assert_eq!(get_reals(fast.c, &[vr::a_wb]), [expected[8]]);
+        assert_eq!(published(fast.c, &[vr::a_wb]), Some(vec![expected[8]]));
+    }
+}
+
+/// Every call but fmi2GetReal withdraws the published values before it runs, so that what it
+/// changes (an input, the log categories, the state) is never hidden by them; a step after
+/// which nothing was read publishes nothing (its outputs wait for the first read).
+#[test]
+fn every_other_call_withdraws_the_published_values() {
+    let f = Fmu::external(Kind::CoSimulation);
+    f.exit();
+    let mut t = 0.0;
+    let step = |t: &mut f64| {
+        assert_eq!(unsafe { fmi2DoStep(f.c, *t, 1e-3, 1) }, OK);
+        *t += 1e-3;
+    };
+    let read = || get_reals(f.c, &[vr::F_t, vr::q]);
+    step(&mut t);
+    read();
+    assert!(published(f.c, &[vr::F_t]).is_some());
+    // A new road input: F_t is that of the new road at the next read.
+    assert_eq!(f.set_real(vr::q_in, 0.01), OK);
+    assert!(published(f.c, &[vr::F_t]).is_none());
+    assert_eq!(read()[1], 0.01);
+    for call in [
+        &|| unsafe { fmi2GetInteger(f.c, &vr::roadSource, 1, &mut 0) },
+        &|| f.states().0,
+        &|| unsafe { fmi2SetDebugLogging(f.c, 0, 0, null()) },
+    ] as [&dyn Fn() -> fmi2Status; 3]
+    {
+        read();
+        assert!(published(f.c, &[vr::F_t]).is_some());
+        call();
+        assert!(published(f.c, &[vr::F_t]).is_none());
+    }
+    // A step after a read publishes; a step after an unread one does not.
+    read();
+    step(&mut t);
+    assert!(published(f.c, &[vr::F_t]).is_some());
+    step(&mut t);
+    assert!(published(f.c, &[vr::F_t]).is_none(), "an unread step");
+    read();
+    // Call logging on: every fmi2GetReal is logged, so none is answered without the guard.
+    let category = c"logCalls".as_ptr();
+    assert_eq!(unsafe { fmi2SetDebugLogging(f.c, 1, 1, &category) }, OK);
+    step(&mut t);
+    f.clear();
+    read();
+    read();
+    assert_eq!(
+        f.text().matches("fmi2GetReal (state StepComplete)").count(),
+        2,
+        "{}",
+        f.text()
+    );
+    assert!(published(f.c, &[vr::F_t]).is_none());
+    // A freed instance's pointer is refused even right after it published.
+    assert_eq!(unsafe { fmi2SetDebugLogging(f.c, 0, 0, null()) }, OK);
+    read();
+    assert!(published(f.c, &[vr::F_t]).is_some());
+    let c = f.c;
+    drop(f);
+    let mut v = [0.0; 2];
+    assert_eq!(
+        unsafe { fmi2GetReal(c, [vr::F_t, vr::q].as_ptr(), 2, v.as_mut_ptr()) },
+        ERROR
+    );
+}
+
+/// A reader in another thread (which FMI 2.0 forbids, and which must still never see a wrong
+/// number with fmi2OK) gets either a refusal or a value the instance had at a step's end.
+#[test]
+fn a_concurrent_reader_sees_only_values_of_a_step_s_end() {
+    let f = Fmu::new(Kind::CoSimulation);
+    f.exit();
+    let c = Shared(f.c as usize);
+    let done = AtomicBool::new(false);
+    let answered = std::sync::atomic::AtomicUsize::new(0);
+    let (seen, ends) = std::thread::scope(|scope| {
+        let reader = scope.spawn(|| {
+            let mut seen = Vec::new();
+            while !done.load(Ordering::SeqCst) {
+                let mut v = f64::NAN;
+                if unsafe { fmi2GetReal(c.0 as fmi2Component, &vr::a_s, 1, &mut v) } == OK {
+                    seen.push(v.to_bits());
+                    answered.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            seen
+        });
+        let mut ends = vec![f.get_real(vr::a_s).1.to_bits()];
+        // Until the reader got 2,000 answers (or 10 minutes simulated).
+        let mut i = 0;
+        while answered.load(Ordering::Relaxed) < 2000 && i < 600_000 {
+            // A refusal (the reader held the instance) changes nothing: step again.
+            while unsafe { fmi2DoStep(c.0 as fmi2Component, f64::from(i) * 1e-3, 1e-3, 1) } != OK {}
+            loop {
+                let mut v = f64::NAN;
+                if unsafe { fmi2GetReal(c.0 as fmi2Component, &vr::a_s, 1, &mut v) } == OK {
+                    ends.push(v.to_bits());
+                    break;
+                }
+            }
+            i += 1;
+        }
+        done.store(true, Ordering::SeqCst);
+        (reader.join().unwrap(), ends)
+    });
+    let ends: std::collections::HashSet<u64> = ends.into_iter().collect();
+    assert!(seen.len() >= 2000, "the reader got {} answers", seen.len());
+    for v in &seen {
+        assert!(
+            ends.contains(v),
+            "a value no step ended with: {}",
+            f64::from_bits(*v)
+        );
+    }
+}
