@@ -30,7 +30,7 @@ mod exports;
 pub mod instance;
 mod logging;
 pub mod model_api;
-mod published;
+pub(crate) mod published;
 mod quarter_car;
 pub(crate) mod registry;
 mod vehicle_body;

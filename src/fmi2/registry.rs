@@ -57,6 +57,8 @@ impl RefusalLog for Header {
 pub trait Registered {
     /// 1 to 15.
     const TAG: u8;
+    /// Given its entry's (reset) [`Published`] block at registration, if it publishes values.
+    fn attach(&mut self, _block: &'static Published) {}
 }
 
 /// Live instances at once; fmi2Instantiate refuses one more with a log line that says so.
@@ -247,7 +249,7 @@ pub fn register_as<T: Registered>(
     (instantiate, free): (&str, &str),
 ) -> Result<*mut std::ffi::c_void, T> {
     const { assert!(T::TAG >= 1 && T::TAG <= 15, "a model tag is 1 to 15") };
-    match register_entry(Box::new(instance), T::TAG, Arc::clone(&log), |_, _| {}) {
+    match register_entry(Box::new(instance), T::TAG, Arc::clone(&log), T::attach) {
         Ok(address) => Ok(address as *mut std::ffi::c_void),
         Err(instance) => {
             refused_full(&*log, instantiate, free);

@@ -13,6 +13,7 @@ use fmi::fmi3::binding::{
 use super::model_description::{ENUMERATIONS, EVENT_INDICATORS, TIME};
 use crate::fmi2::FmuModel;
 use crate::fmi2::model_api::Scalar;
+use crate::fmi2::published::{Published, Publisher};
 use crate::fmi2::registry::{RefusalLog, Registered};
 use crate::model::{Model, ModelError};
 use crate::model_description::{
@@ -193,6 +194,9 @@ pub struct Instance {
     /// the next step computes them, else it leaves them to the first read.
     outputs_read: bool,
     snapshots: HashSet<usize>,
+    /// The values of the variables fmi3GetFloat64 read last, published for reads without the
+    /// busy bit (as FMI 2.0's, `crate::fmi2::published`).
+    pub publisher: Publisher,
 }
 
 /// The FMI 3.0 instance is held by the same registry as FMI 2.0's (`crate::fmi2::registry`):
@@ -201,6 +205,9 @@ pub struct Instance {
 /// models' (asserted in `crate::fmi3`).
 impl Registered for Instance {
     const TAG: u8 = 3;
+    fn attach(&mut self, block: &'static Published) {
+        self.publisher.attach(block);
+    }
 }
 
 /// An instance's logger, copied for the registry's log lines of refused calls.
@@ -283,6 +290,7 @@ impl Instance {
             outputs_stale: false,
             outputs_read: true,
             snapshots: HashSet::new(),
+            publisher: Publisher::detached(),
         }
     }
 
@@ -543,9 +551,29 @@ impl Instance {
                 None => false,
             }
         }) {
+            if self.may_publish() {
+                self.publisher.want(vrs);
+                self.publish();
+            }
             return OK;
         }
         self.get_values(FUNCTION, Type3::Float64, Some(vrs), Some(values), real)
+    }
+
+    /// Whether a read now gives [`FmuModel::read_real`]'s values with nothing else to do (no
+    /// refresh, no log line), so that they may be published for reads without the busy bit.
+    #[inline(always)]
+    fn may_publish(&self) -> bool {
+        self.kind == Kind::CoSimulation
+            && self.state == State::StepMode
+            && !self.outputs_stale
+            && !self.is_enabled("logCalls")
+    }
+
+    #[inline(never)]
+    fn publish(&mut self) {
+        let model = &self.model;
+        self.publisher.publish(|vr| FmuModel::read_real(model, vr));
     }
 
     pub fn get_values<T>(
@@ -729,7 +757,9 @@ impl Instance {
         }
         // The model checks the communication point (an absolute tolerance tied to the
         // substep), the work of one call and the clock's resolution.
-        let result = if std::mem::replace(&mut self.outputs_read, false) {
+        // Read since the last step, through the guarded call or the published values.
+        let read = std::mem::replace(&mut self.outputs_read, false) | self.publisher.take_read();
+        let result = if read {
             self.model.do_step_at(current, h)
         } else {
             self.model.do_step_leaving_outputs(current, h)
@@ -743,6 +773,9 @@ impl Instance {
             Ok(substeps) => {
                 if self.is_enabled("logSolver") {
                     self.log_step(current, h, substeps);
+                }
+                if read && self.publisher.wants_any() && self.may_publish() {
+                    self.publish();
                 }
                 (OK, [false, false, false], self.model.time())
             }

@@ -36,6 +36,7 @@ use instance::{Type3, call_logger};
 
 use crate::c_args::{slice, slice_mut, string};
 use crate::fmi2::model_api::Scalar;
+use crate::fmi2::published;
 use crate::fmi2::registry::{self, Refusal, Registered};
 use crate::model_description::GUID;
 use model_description::EVENT_INDICATORS;
@@ -60,6 +61,9 @@ fn guard(
         Err(refusal) => return refused(function, refusal),
     };
     let instance = lease.instance();
+    // Any call may change what a read gives: readers without the busy bit fall back to this
+    // guarded path until a read or a step publishes again (`crate::fmi2::published`).
+    instance.publisher.withdraw();
     match catch_unwind(AssertUnwindSafe(|| {
         instance.log_call(function);
         body(instance)
@@ -526,6 +530,43 @@ macro_rules! setter {
 /// FMI 3.0 arguments: `vr` points to `nvr` references, `values` to `n_values` elements.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi3GetFloat64(
+    instance: fmi3Instance,
+    vr: *const fmi3ValueReference,
+    nvr: usize,
+    values: *mut fmi3Float64,
+    n_values: usize,
+) -> fmi3Status {
+    // The values the instance published after its last step or read, if no call changed
+    // anything since (`crate::fmi2::published`); else the guarded call, which publishes them.
+    if nvr == n_values
+        && (1..=published::SLOTS).contains(&nvr)
+        && !vr.is_null()
+        && !values.is_null()
+        && let Some(peek) = registry::peek(instance)
+        && peek.tag() == <Instance as Registered>::TAG
+    {
+        // SAFETY: FMI 3.0 contract on the arrays (nvr elements each, neither null).
+        let (vrs, out) = unsafe {
+            (
+                std::slice::from_raw_parts(vr, nvr),
+                std::slice::from_raw_parts_mut(values, nvr),
+            )
+        };
+        if peek.block().read(vrs, out) && peek.unchanged() {
+            peek.block().mark_read();
+            return OK;
+        }
+    }
+    // SAFETY: as the caller's.
+    unsafe { get_float64s_guarded(instance, vr, nvr, values, n_values) }
+}
+
+/// fmi3GetFloat64 through the guard (which publishes the values again for the next call).
+///
+/// # Safety
+/// As fmi3GetFloat64.
+#[inline(never)]
+unsafe fn get_float64s_guarded(
     instance: fmi3Instance,
     vr: *const fmi3ValueReference,
     nvr: usize,

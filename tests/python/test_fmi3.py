@@ -713,3 +713,36 @@ def test_fmi3_outputs_read_late_are_those_of_every_step(md3, unzip3, vr3):
     finally:
         every.freeInstance()
         late.freeInstance()
+
+
+def test_fmi3_reads_of_a_few_outputs_are_those_of_reads_of_all(md3, unzip3, vr3):
+    """As FMI 2.0: fmi3GetFloat64 of up to 8 values answers from the values published after the
+    step or the last read, bit for bit those of a read of every output (the guarded call); with
+    logCalls on, every read is logged."""
+    names = [v.name for v in md3.modelVariables if v.causality == "output" and v.type == "Float64"]
+    assert len(names) > 8
+    few = [vr3[n] for n in ("a_s", "F_t", "z_susp", "a_wb")]
+    every = [vr3[n] for n in names]
+    fast, log = make(md3, unzip3)
+    guarded, _ = make(md3, unzip3)
+    for fmu in (fast, guarded):
+        fmu.setInt32([vr3["roadClass"]], [4])
+        fmu.enterInitializationMode(startTime=0.0, stopTime=5.0)
+        fmu.exitInitializationMode()
+    try:
+        for k in range(500):
+            t = k * 1e-3
+            fast.doStep(t, 1e-3)
+            guarded.doStep(t, 1e-3)
+            values = dict(zip(every, guarded.getFloat64(every)))
+            assert fast.getFloat64(few) == [values[r] for r in few], k
+            assert fast.getFloat64(few[::-1]) == [values[r] for r in few[::-1]], k
+        fast.setDebugLogging(True, ["logCalls"])
+        fast.doStep(0.5, 1e-3)
+        log.messages.clear()
+        for _ in range(3):
+            fast.getFloat64(few)
+        assert log.text().count("fmi3GetFloat64") == 3, log.text()
+    finally:
+        fast.freeInstance()
+        guarded.freeInstance()

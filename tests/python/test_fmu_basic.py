@@ -318,3 +318,28 @@ def test_outputs_read_late_are_those_of_every_step(slave, md):
                 late.fmu.freeFMUstate(state)
             if k % 37 == 36 or k == 200:
                 assert late.get_reals(*outputs) == seen[k], (road, k)
+
+
+def test_reads_of_a_few_outputs_are_those_of_reads_of_all(slave, md):
+    """fmi2GetReal of up to 8 values answers from values published after the step or the last
+    read, without the busy bit (docs/performance.md, "sixth session"): a master that reads a few
+    outputs, twice and in another order, gets bit for bit what one that reads every output (too
+    many to publish: always the guarded call) gets; with logCalls on, every read is logged."""
+    outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    assert len(outputs) > 8
+    few = ["a_s", "F_t", "z_susp", "a_wb"]
+    fast = slave(name="fast").start(stop_time=5, roadClass="D", evaluationStart=0.1)
+    guarded = slave(name="guarded").start(stop_time=5, roadClass="D", evaluationStart=0.1)
+    for k in range(500):
+        fast.step(1e-3)
+        guarded.step(1e-3)
+        every = dict(zip(outputs, guarded.get_reals(*outputs)))
+        assert fast.get_reals(*few) == [every[n] for n in few], k
+        assert fast.get_reals(*few[::-1]) == [every[n] for n in few[::-1]], k
+        assert fast.get("F_t") == every["F_t"], k
+    fast.fmu.setDebugLogging(True, ["logCalls"])
+    fast.step(1e-3)
+    fast.log.clear()
+    for _ in range(3):
+        fast.get_reals(*few)
+    assert fast.log.text().count("fmi2GetReal") == 3, fast.log.text()
