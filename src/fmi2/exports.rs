@@ -473,8 +473,12 @@ pub unsafe extern "C" fn fmi2GetReal(
     if unsafe { get_published_reals(c, vr, nvr, value) } {
         return OK;
     }
-    // SAFETY: as the caller's.
-    unsafe { get_reals_guarded(c, vr, nvr, value) }
+    // The guarded call, which publishes the values for the next reads.
+    dispatch!(c, Call::GetReal, M, |inst| {
+        // SAFETY: FMI 2.0 contract on vr / value.
+        let (vrs, values) = unsafe { (slice(vr, nvr), slice_mut(value, nvr)) };
+        inst.get_reals(vrs, values)
+    })
 }
 
 /// fmi2GetReal from the values the instance published after its last step or read
@@ -492,12 +496,6 @@ unsafe fn get_published_reals(
     if !(1..=published::SLOTS).contains(&nvr) || vr.is_null() || value.is_null() {
         return false;
     }
-    let Some(peek) = registry::peek(c) else {
-        return false;
-    };
-    if peek.tag() != QuarterCar::TAG && peek.tag() != VehicleBody::TAG {
-        return false;
-    }
     // SAFETY: the caller's contract, neither pointer null.
     let (vrs, values) = unsafe {
         (
@@ -505,30 +503,16 @@ unsafe fn get_published_reals(
             std::slice::from_raw_parts_mut(value, nvr),
         )
     };
-    if peek.block().read(vrs, values) && peek.unchanged() {
-        peek.block().mark_read();
-        return true;
+    let fmi2_model = |tag| tag == QuarterCar::TAG || tag == VehicleBody::TAG;
+    match registry::read_published(c, fmi2_model, vrs, values) {
+        Some(block) => {
+            block.mark_read();
+            true
+        }
+        None => false,
     }
-    false
 }
 
-/// fmi2GetReal through the guard (which publishes the values again for the next call).
-///
-/// # Safety
-/// As fmi2GetReal.
-#[inline(never)]
-unsafe fn get_reals_guarded(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *mut fmi2Real,
-) -> fmi2Status {
-    dispatch!(c, Call::GetReal, M, |inst| {
-        // SAFETY: FMI 2.0 contract on vr / value.
-        let (vrs, values) = unsafe { (slice(vr, nvr), slice_mut(value, nvr)) };
-        inst.get_reals(vrs, values)
-    })
-}
 getter!(
     fmi2GetInteger,
     Call::GetInteger,

@@ -1,23 +1,31 @@
-//! Values an instance publishes for fmi2GetReal to read without taking the busy bit.
+//! Values an instance publishes for fmi2GetReal (and fmi3GetFloat64) to read without taking
+//! the busy bit.
 //!
 //! Why: the busy bit ([`super::registry`]) is one compare-and-swap per call, and on x86 a
 //! locked instruction waits for the store buffer to drain. In a master's loop of one-value
 //! fmi2GetReal calls it is two thirds of the call (measured here: 12.9 ns a call with it,
 //! 4.5 ns with a plain store in its place; docs/performance.md, "Issue 15, sixth session"),
-//! against the target of 10 ns a value. A read changes nothing, so it need not exclude
-//! other calls: it needs only to see values that no call was changing while it read them.
+//! against the target of 10 ns a value. A read changes nothing, so it need not exclude other
+//! calls: it needs only to see values that no call was changing while it read them.
 //!
 //! How: a sequence lock (Boehm, "Can seqlocks get along with programming language memory
 //! models?", MSPC 2012). Each registry entry has one [`Published`] block, in a static table
-//! that is never freed, so a reader holding a stale or foreign pointer reads only atomics of
-//! ours. The instance that holds the entry (and its busy bit) writes into it the values of up
-//! to [`SLOTS`] variables the importer read last (`Publisher`), at the end of a step or a
-//! read, when a read would give exactly those values (Co-Simulation, StepComplete, outputs up
-//! to date, no call logging); every other call withdraws them first. A reader takes the
-//! block's stamp, reads the values, and checks that neither the stamp nor the entry's state
-//! word (live, idle, the pointer's generation) changed meanwhile; anything else falls back
-//! to the guarded call. Every shared access is atomic, so there is no data race and no
-//! `unsafe` here; on x86 each of them is a plain load or store.
+//! beside the registry's that is never freed, so a reader holding a stale or foreign pointer
+//! reads only atomics of ours. The instance that holds the entry (and its busy bit) writes
+//! into it the values of up to [`SLOTS`] variables the importer read last ([`Publisher`]),
+//! at the end of a step after which something was read, and at a guarded read, when a read
+//! would give exactly those values (Co-Simulation, StepComplete, outputs up to date, no call
+//! logging). Every other call withdraws them before it runs, freeing an instance empties its
+//! block, and a new instance starts with it empty. The block's stamp carries, besides the
+//! change count, the pointer generation and model tag of the instance that published, so a
+//! reader checks the pointer it was given against the stamp alone: it takes the stamp, reads
+//! the values, and checks that the stamp did not change; anything else falls back to the
+//! guarded call. Every shared access is atomic, so there is no data race and no `unsafe`
+//! here; on x86 each one is a plain load or store.
+//!
+//! A read that overlaps another call on the instance (which FMI forbids) is answered only if
+//! it read the values that call's withdrawal had not yet removed: the values as they were
+//! before the call, as if the read had come first.
 
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering, fence};
 
@@ -26,13 +34,24 @@ use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering, fence};
 pub const SLOTS: usize = 8;
 
 // The stamp: bit 0 set while the owner writes; bits 1-4 the number of values held (0: none,
-// the block holds nothing to read); bits 8 and up count the changes, so that a reader sees
-// any change between its two loads of the stamp.
+// the block holds nothing to read); bits 5-14 the publishing instance's identity (the
+// pointer's generation bits, then the model tag); bits 16 and up count the changes, so that
+// a reader sees any change between its two loads of the stamp.
 const WRITING: u64 = 1;
 const COUNT_SHIFT: u32 = 1;
 const COUNT_MASK: u64 = 0xF;
-const CHANGE: u64 = 1 << 8;
+const IDENTITY_SHIFT: u32 = 5;
+const IDENTITY_MASK: u64 = 0x3FF;
+/// Bits of the pointer's generation in an identity (the registry's `POINTER_GENERATION`).
+pub const GENERATION_BITS: u32 = 6;
+const CHANGE: u64 = 1 << 16;
 const _: () = assert!(SLOTS as u64 <= COUNT_MASK);
+const _: () = assert!(IDENTITY_MASK << IDENTITY_SHIFT < CHANGE);
+
+/// Who published: the generation a pointer to the instance carries and the model's tag.
+pub const fn identity(pointer_generation: usize, tag: u8) -> u64 {
+    (pointer_generation as u64 | (tag as u64) << GENERATION_BITS) & IDENTITY_MASK
+}
 
 /// One entry's published values.
 #[repr(C, align(64))]
@@ -55,15 +74,26 @@ impl Published {
         }
     }
 
-    /// The values of `vrs` as last published, into `out` (of the same length); false, with
-    /// `out` partly written, if the block holds none, lacks one of `vrs`, or changed while
-    /// it was read. The caller then checks that the entry is still the instance it peeked at
-    /// (`registry::Peek::unchanged`: the fence below orders that load after these).
+    /// The values of `vrs` into `out` (of the same length), if the block holds them for the
+    /// instance that a pointer with `pointer_generation` names, of a model `accept`s (by its
+    /// tag), and nothing changed while they were read; false, with `out` perhaps partly
+    /// written, otherwise.
     #[inline(always)]
-    pub fn read(&self, vrs: &[u32], out: &mut [f64]) -> bool {
+    pub fn read_for(
+        &self,
+        pointer_generation: usize,
+        accept: impl FnOnce(u8) -> bool,
+        vrs: &[u32],
+        out: &mut [f64],
+    ) -> bool {
         let stamp = self.stamp.load(Ordering::Acquire);
         let count = (stamp >> COUNT_SHIFT & COUNT_MASK) as usize;
-        if stamp & WRITING != 0 || count == 0 {
+        let who = stamp >> IDENTITY_SHIFT & IDENTITY_MASK;
+        if stamp & WRITING != 0
+            || count == 0
+            || who & ((1 << GENERATION_BITS) - 1) != pointer_generation as u64
+            || !accept((who >> GENERATION_BITS) as u8)
+        {
             return false;
         }
         for (k, (&vr, slot)) in vrs.iter().zip(out.iter_mut()).enumerate() {
@@ -104,13 +134,15 @@ impl Published {
         }
     }
 
-    /// Empty, for a new instance (the registry calls it while the entry is claimed).
+    /// Empty, unread: for a new instance, and when one is freed (the registry calls it while
+    /// it holds the entry claimed or busy).
     pub fn reset(&self) {
         self.withdraw();
         self.read.store(false, Ordering::Relaxed);
     }
 
     /// Holds nothing from now on; readers in progress see the change.
+    #[inline(always)]
     fn withdraw(&self) {
         let stamp = self.stamp.load(Ordering::Relaxed);
         self.stamp.store(next(stamp), Ordering::Release);
@@ -124,6 +156,7 @@ impl Default for Published {
 }
 
 /// The stamp after `stamp`, holding nothing.
+#[inline(always)]
 fn next(stamp: u64) -> u64 {
     (stamp & !(CHANGE - 1)).wrapping_add(CHANGE)
 }
@@ -132,6 +165,8 @@ fn next(stamp: u64) -> u64 {
 /// holds anything now. Only the thread that holds the entry's busy bit uses it.
 pub struct Publisher {
     block: Option<&'static Published>,
+    /// The instance's [`identity`], shifted into place in the stamp.
+    identity: u64,
     wanted: [u32; SLOTS],
     count: usize,
     /// The block holds values (so the next call must withdraw them).
@@ -143,34 +178,32 @@ impl Publisher {
     pub const fn detached() -> Self {
         Publisher {
             block: None,
+            identity: 0,
             wanted: [0; SLOTS],
             count: 0,
             holds: false,
         }
     }
 
-    /// Attached to its entry's block, which the registry has just reset.
-    pub fn attach(&mut self, block: &'static Published) {
+    /// Attached to its entry's block, which the registry has just reset, for the instance of
+    /// this [`identity`].
+    pub fn attach(&mut self, block: &'static Published, identity: u64) {
         *self = Publisher {
             block: Some(block),
+            identity: (identity & IDENTITY_MASK) << IDENTITY_SHIFT,
             ..Publisher::detached()
         };
     }
 
-    /// Before any call changes or may change what a read gives (every call but a read that
-    /// publishes again at its end): readers fall back to the guarded call.
+    /// Before any call changes or may change what a read gives (every call, since a guarded
+    /// read publishes again at its end): readers fall back to the guarded call.
     #[inline(always)]
     pub fn withdraw(&mut self) {
         if self.holds {
-            self.withdraw_now();
-        }
-    }
-
-    #[inline(never)]
-    fn withdraw_now(&mut self) {
-        self.holds = false;
-        if let Some(block) = self.block {
-            block.withdraw();
+            self.holds = false;
+            if let Some(block) = self.block {
+                block.withdraw();
+            }
         }
     }
 
@@ -192,10 +225,20 @@ impl Publisher {
         self.count != 0
     }
 
-    /// Adds `vrs` (variables just read through the guarded call, each one `value_of`
-    /// answers) to the variables to publish. When they do not fit with those already
-    /// there, they replace them; when they do not fit at all, nothing is published.
+    /// Adds `vrs` (variables just read through the guarded call, each one the model's table
+    /// answers) to the variables to publish. When they do not fit with those already there,
+    /// they replace them; when they do not fit at all, nothing is published.
+    #[inline]
     pub fn want(&mut self, vrs: &[u32]) {
+        // The common case: the same variables as last time.
+        if self.wanted.get(..vrs.len()).is_some_and(|w| w == vrs) && vrs.len() <= self.count {
+            return;
+        }
+        self.want_more(vrs);
+    }
+
+    #[inline(never)]
+    fn want_more(&mut self, vrs: &[u32]) {
         if self.block.is_none() {
             return;
         }
@@ -224,7 +267,7 @@ impl Publisher {
         let Some(block) = self.block else {
             return;
         };
-        let base = next(block.stamp.load(Ordering::Relaxed));
+        let base = next(block.stamp.load(Ordering::Relaxed)) | self.identity;
         block.stamp.store(base | WRITING, Ordering::Relaxed);
         fence(Ordering::Release);
         let mut count = 0;
@@ -256,8 +299,16 @@ impl Publisher {
 mod tests {
     use super::*;
 
-    fn leaked() -> &'static Published {
-        Box::leak(Box::new(Published::new()))
+    /// A block and its publisher, for the instance of pointer generation 5 and tag 1.
+    fn attached() -> (&'static Published, Publisher) {
+        let block = Box::leak(Box::new(Published::new()));
+        let mut p = Publisher::detached();
+        p.attach(block, identity(5, 1));
+        (block, p)
+    }
+
+    fn read(block: &Published, vrs: &[u32], out: &mut [f64]) -> bool {
+        block.read_for(5, |tag| tag == 1, vrs, out)
     }
 
     fn values(table: &[(u32, f64)]) -> impl Fn(u32) -> Option<f64> + '_ {
@@ -266,36 +317,66 @@ mod tests {
 
     #[test]
     fn a_block_gives_what_was_published_and_nothing_else() {
-        let block = leaked();
-        let mut p = Publisher::detached();
-        p.attach(block);
+        let (block, mut p) = attached();
         let mut out = [0.0; 2];
         assert!(
-            !block.read(&[3], &mut out[..1]),
+            !read(block, &[3], &mut out[..1]),
             "an empty block gives nothing"
         );
         p.want(&[3, 7]);
         p.publish(values(&[(3, 1.5), (7, -2.0)]));
-        assert!(block.read(&[7, 3], &mut out));
+        assert!(read(block, &[7, 3], &mut out));
         assert_eq!(out, [-2.0, 1.5]);
-        assert!(!block.read(&[3, 4], &mut out), "4 was not published");
+        assert!(!read(block, &[3, 4], &mut out), "4 was not published");
         p.withdraw();
-        assert!(!block.read(&[3], &mut out[..1]), "withdrawn");
+        assert!(!read(block, &[3], &mut out[..1]), "withdrawn");
         p.publish(values(&[(3, 1.0)]));
         assert!(
-            !block.read(&[3], &mut out[..1]),
+            !read(block, &[3], &mut out[..1]),
             "7 unanswered: nothing published"
+        );
+        p.publish(values(&[(3, 1.0), (7, 2.0)]));
+        assert!(read(block, &[3], &mut out[..1]));
+        block.reset();
+        assert!(
+            !read(block, &[3], &mut out[..1]),
+            "reset (the instance was freed)"
         );
     }
 
     #[test]
+    fn only_a_pointer_to_the_publishing_instance_reads() {
+        let (block, mut p) = attached();
+        p.want(&[3]);
+        p.publish(values(&[(3, 1.5)]));
+        let mut out = [0.0];
+        assert!(read(block, &[3], &mut out));
+        for generation in [0, 4, 6, 5 + 64] {
+            assert!(
+                !block.read_for(generation, |tag| tag == 1, &[3], &mut out),
+                "{generation}"
+            );
+        }
+        assert!(
+            !block.read_for(5, |tag| tag == 2, &[3], &mut out),
+            "another model"
+        );
+        // A new instance of the entry: the next generation.
+        block.reset();
+        p.attach(block, identity(6, 1));
+        p.want(&[3]);
+        p.publish(values(&[(3, 2.5)]));
+        assert!(!read(block, &[3], &mut out), "the old pointer");
+        assert!(block.read_for(6, |tag| tag == 1, &[3], &mut out) && out == [2.5]);
+    }
+
+    #[test]
     fn wanted_variables_accumulate_up_to_the_slots() {
-        let block = leaked();
-        let mut p = Publisher::detached();
-        p.attach(block);
+        let (block, mut p) = attached();
         let table: Vec<(u32, f64)> = (0..20).map(|vr| (vr, f64::from(vr) * 0.5)).collect();
         p.want(&[1, 2]);
         p.want(&[2, 3]);
+        p.want(&[1]);
         assert_eq!(&p.wanted[..p.count], &[1, 2, 3]);
         p.want(&[10, 11, 12, 13, 14, 15]);
         assert_eq!(
@@ -305,7 +386,7 @@ mod tests {
         );
         p.publish(values(&table));
         let mut out = [0.0; 6];
-        assert!(block.read(&[15, 14, 13, 12, 11, 10], &mut out));
+        assert!(read(block, &[15, 14, 13, 12, 11, 10], &mut out));
         assert_eq!(out, [7.5, 7.0, 6.5, 6.0, 5.5, 5.0]);
         let nine: Vec<u32> = (0..9).collect();
         p.want(&nine);
@@ -314,9 +395,7 @@ mod tests {
 
     #[test]
     fn a_reader_marks_the_block_read_once() {
-        let block = leaked();
-        let mut p = Publisher::detached();
-        p.attach(block);
+        let (block, p) = attached();
         assert!(!p.take_read());
         block.mark_read();
         block.mark_read();
@@ -325,49 +404,38 @@ mod tests {
     }
 
     #[test]
-    fn a_stamp_taken_during_a_change_is_refused() {
-        let block = leaked();
-        let mut p = Publisher::detached();
-        p.attach(block);
+    fn a_block_being_written_gives_nothing() {
+        let (block, mut p) = attached();
         p.want(&[5]);
         p.publish(values(&[(5, 1.0)]));
-        // As a reader that took the stamp before the owner began to write again.
         let stamp = block.stamp.load(Ordering::Relaxed);
-        p.publish(values(&[(5, 2.0)]));
-        assert_ne!(block.stamp.load(Ordering::Relaxed), stamp);
         block.stamp.store(stamp | WRITING, Ordering::Relaxed);
         let mut out = [0.0];
-        assert!(
-            !block.read(&[5], &mut out),
-            "a block being written gives nothing"
-        );
+        assert!(!read(block, &[5], &mut out));
     }
 
     #[test]
     fn readers_in_other_threads_see_only_whole_publications() {
         // The owner publishes (k, -k) for k = 0, 1, ...; readers must never see a mix.
-        let block = leaked();
-        let mut p = Publisher::detached();
-        p.attach(block);
+        let (block, mut p) = attached();
         p.want(&[1, 2]);
         let stop = std::sync::Arc::new(AtomicBool::new(false));
         let readers: Vec<_> = (0..2)
             .map(|_| {
                 let stop = std::sync::Arc::clone(&stop);
                 std::thread::spawn(move || {
-                    let (mut seen, mut out) = (0u64, [0.0; 2]);
+                    let mut out = [0.0; 2];
                     while !stop.load(Ordering::Relaxed) {
-                        if block.read(&[1, 2], &mut out) {
+                        if read(block, &[1, 2], &mut out) {
                             assert_eq!(out[0], -out[1], "a torn publication");
-                            seen += 1;
                         }
                     }
-                    seen
                 })
             })
             .collect();
         for k in 0..200_000 {
             let x = f64::from(k);
+            p.withdraw();
             p.publish(|vr| Some(if vr == 1 { x } else { -x }));
         }
         stop.store(true, Ordering::Relaxed);

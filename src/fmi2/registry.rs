@@ -36,7 +36,7 @@ use fmi::fmi2::binding::fmi2Component;
 
 use super::instance::{Header, Instance};
 use super::model_api::FmuModel;
-use super::published::Published;
+use super::published::{self, Published, identity};
 
 /// Where a refused call's log line goes: the instance's logger, reachable without the instance
 /// (another thread may be using it, or freeing it).
@@ -57,8 +57,9 @@ impl RefusalLog for Header {
 pub trait Registered {
     /// 1 to 15.
     const TAG: u8;
-    /// Given its entry's (reset) [`Published`] block at registration, if it publishes values.
-    fn attach(&mut self, _block: &'static Published) {}
+    /// Given its entry's (reset) [`Published`] block and its [`identity`] at registration,
+    /// if it publishes values.
+    fn attach(&mut self, _block: &'static Published, _identity: u64) {}
 }
 
 /// Live instances at once; fmi2Instantiate refuses one more with a log line that says so.
@@ -113,6 +114,7 @@ impl Entry {
 }
 
 const _: () = assert!(std::mem::size_of::<Entry>() == ENTRY_BYTES);
+const _: () = assert!(POINTER_GENERATION == (1 << published::GENERATION_BITS) - 1);
 
 static TABLE: [Entry; CAPACITY] = [const { Entry::new() }; CAPACITY];
 /// Each entry's published values ([`super::published`]), beside the table: a reader without
@@ -161,6 +163,11 @@ fn entry_of(c: fmi2Component) -> Option<(&'static Entry, usize)> {
     entry_at(c).map(|(entry, _, generation)| (entry, generation))
 }
 
+/// The index of `entry` in the table.
+fn index_of(entry: &'static Entry) -> usize {
+    (entry as *const Entry as usize - TABLE.as_ptr() as usize) / ENTRY_BYTES
+}
+
 /// [`entry_of`] with the entry's index.
 #[inline(always)]
 fn entry_at(c: fmi2Component) -> Option<(&'static Entry, usize, usize)> {
@@ -172,50 +179,24 @@ fn entry_at(c: fmi2Component) -> Option<(&'static Entry, usize, usize)> {
     Some((entry, index, offset % ENTRY_BYTES))
 }
 
-/// What a read without the busy bit saw of an entry ([`peek`]).
-pub struct Peek {
-    entry: &'static Entry,
-    block: &'static Published,
-    state: u64,
-}
-
-/// The entry `c` names, if it is a live, idle instance of the generation the pointer carries
-/// (of any model: [`Peek::tag`] says which), for a read of its [`Published`] block without
-/// the busy bit. One load; nothing else is read or written.
+/// Reads `vrs` into `out` (of the same length) from the [`Published`] block of the entry `c`
+/// names, without the busy bit: the block, if it holds them for the instance `c` names (its
+/// generation and a model `accept`s, by tag, are in the block's stamp: a freed instance's
+/// block is empty) and nothing changed while they were read; else None, with `out` perhaps
+/// partly written. Only that block is read and nothing is written: a null, foreign or freed
+/// pointer reads only our static atomics.
 #[inline(always)]
-pub fn peek(c: fmi2Component) -> Option<Peek> {
-    let (entry, index, generation) = entry_at(c)?;
-    let state = entry.state.load(Ordering::Acquire);
-    if !is_live_as(state, generation) || state & (BUSY | CLAIMED) != 0 {
-        return None;
-    }
-    Some(Peek {
-        entry,
-        block: PUBLISHED.get(index)?,
-        state,
-    })
-}
-
-impl Peek {
-    /// The [`Tagged::TAG`] (or [`Registered::TAG`]) of the entry's model.
-    #[inline(always)]
-    pub fn tag(&self) -> u8 {
-        ((self.state & MODEL_MASK) >> MODEL_SHIFT) as u8
-    }
-
-    #[inline(always)]
-    pub fn block(&self) -> &'static Published {
-        self.block
-    }
-
-    /// Whether the entry is still as peeked: the same instance, and no call took the busy bit
-    /// and gave it back meanwhile without the block's stamp showing it (every call that can
-    /// change a value withdraws the block first). After the block's read, whose fence orders
-    /// this load after the values'.
-    #[inline(always)]
-    pub fn unchanged(&self) -> bool {
-        self.entry.state.load(Ordering::Relaxed) == self.state
-    }
+pub fn read_published(
+    c: fmi2Component,
+    accept: impl FnOnce(u8) -> bool,
+    vrs: &[u32],
+    out: &mut [f64],
+) -> Option<&'static Published> {
+    let (_, index, generation) = entry_at(c)?;
+    let block = PUBLISHED.get(index)?;
+    block
+        .read_for(generation, accept, vrs, out)
+        .then_some(block)
 }
 
 /// Whether `state` is a live instance of the generation a pointer carries.
@@ -230,9 +211,14 @@ fn is_live_as(state: u64, pointer_generation: usize) -> bool {
 pub fn register<M: Tagged>(instance: Instance<M>) -> fmi2Component {
     const { assert!(M::TAG >= 1 && M::TAG <= 15, "a model tag is 1 to 15") };
     let header = Arc::clone(&instance.header);
-    match register_entry(Box::new(instance), M::TAG, header, |instance, block| {
-        instance.publisher.attach(block);
-    }) {
+    match register_entry(
+        Box::new(instance),
+        M::TAG,
+        header,
+        |instance, block, who| {
+            instance.publisher.attach(block, who);
+        },
+    ) {
         Ok(address) => address as fmi2Component,
         Err(instance) => {
             refused_full(&*instance.header, "fmi2Instantiate", "fmi2FreeInstance");
@@ -273,7 +259,7 @@ fn register_entry<T>(
     mut instance: Box<T>,
     tag: u8,
     header: Arc<dyn RefusalLog>,
-    prepare: impl FnOnce(&mut T, &'static Published),
+    prepare: impl FnOnce(&mut T, &'static Published, u64),
 ) -> Result<usize, Box<T>> {
     let start = NEXT.fetch_add(1, Ordering::Relaxed);
     for k in 0..CAPACITY {
@@ -291,9 +277,13 @@ fn register_entry<T>(
             continue;
         }
         let generation = (state >> GENERATION_SHIFT).wrapping_add(1);
-        // A reader of the block's last instance fails (the state word changes below).
+        // Empty (its last instance's free emptied it too), for the instance of this identity.
         block.reset();
-        prepare(&mut instance, block);
+        prepare(
+            &mut instance,
+            block,
+            identity(generation as usize & POINTER_GENERATION, tag),
+        );
         // SAFETY: CLAIMED is ours: no other thread reads or writes these cells until LIVE is
         // set below (acquire needs LIVE, a busy refusal needs LIVE, free needs BUSY).
         unsafe {
@@ -434,6 +424,10 @@ fn release_entry(held: &Held) -> *mut () {
                 (*entry.header.get()).take(),
             )
         };
+        // Readers of the values it published fail from now on.
+        if let Some(block) = PUBLISHED.get(index_of(entry)) {
+            block.reset();
+        }
         entry
             .state
             .store(held.held & !(LIVE | BUSY | MODEL_MASK), Ordering::Release);

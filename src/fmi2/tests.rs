@@ -1404,9 +1404,8 @@ fn a_step_leaves_its_outputs_to_the_first_read_only_after_an_unread_step() {
 /// Whether the instance holds published values of `vrs` now (a read without the busy bit would
 /// answer), and those values.
 fn published(c: fmi2Component, vrs: &[u32]) -> Option<Vec<f64>> {
-    let peek = registry::peek(c)?;
     let mut out = vec![f64::NAN; vrs.len()];
-    (peek.block().read(vrs, &mut out) && peek.unchanged()).then_some(out)
+    registry::read_published(c, |_| true, vrs, &mut out).map(|_| out)
 }
 
 fn get_reals(c: fmi2Component, vrs: &[u32]) -> Vec<f64> {
@@ -1556,11 +1555,13 @@ fn a_concurrent_reader_sees_only_values_of_a_step_s_end() {
         while answered.load(Ordering::Relaxed) < 2000 && i < 600_000 {
             // A refusal (the reader held the instance) changes nothing: step again.
             while unsafe { fmi2DoStep(c.0 as fmi2Component, f64::from(i) * 1e-3, 1e-3, 1) } != OK {}
-            loop {
-                let mut v = f64::NAN;
-                if unsafe { fmi2GetReal(c.0 as fmi2Component, &vr::a_s, 1, &mut v) } == OK {
-                    ends.push(v.to_bits());
-                    break;
+            for _ in 0..2 {
+                loop {
+                    let mut v = f64::NAN;
+                    if unsafe { fmi2GetReal(c.0 as fmi2Component, &vr::a_s, 1, &mut v) } == OK {
+                        ends.push(v.to_bits());
+                        break;
+                    }
                 }
             }
             i += 1;

@@ -205,8 +205,8 @@ pub struct Instance {
 /// models' (asserted in `crate::fmi3`).
 impl Registered for Instance {
     const TAG: u8 = 3;
-    fn attach(&mut self, block: &'static Published) {
-        self.publisher.attach(block);
+    fn attach(&mut self, block: &'static Published, identity: u64) {
+        self.publisher.attach(block, identity);
     }
 }
 

@@ -542,8 +542,6 @@ pub unsafe extern "C" fn fmi3GetFloat64(
         && (1..=published::SLOTS).contains(&nvr)
         && !vr.is_null()
         && !values.is_null()
-        && let Some(peek) = registry::peek(instance)
-        && peek.tag() == <Instance as Registered>::TAG
     {
         // SAFETY: FMI 3.0 contract on the arrays (nvr elements each, neither null).
         let (vrs, out) = unsafe {
@@ -552,8 +550,9 @@ pub unsafe extern "C" fn fmi3GetFloat64(
                 std::slice::from_raw_parts_mut(values, nvr),
             )
         };
-        if peek.block().read(vrs, out) && peek.unchanged() {
-            peek.block().mark_read();
+        let fmi3 = |tag| tag == <Instance as Registered>::TAG;
+        if let Some(block) = registry::read_published(instance, fmi3, vrs, out) {
+            block.mark_read();
             return OK;
         }
     }
