@@ -469,48 +469,51 @@ pub unsafe extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: FMI 2.0 contract on vr / value.
-    if unsafe { get_published_reals(c, vr, nvr, value) } {
-        return OK;
+    // The values the instance published after its last step or read ([`published`]), if no
+    // call changed anything since; else the guarded call, which publishes them.
+    let fmi2_model = |tag| tag == QuarterCar::TAG || tag == VehicleBody::TAG;
+    if nvr == 1 && !vr.is_null() && !value.is_null() {
+        // SAFETY: FMI 2.0 contract on vr / value (one element each, neither null).
+        let vr = unsafe { *vr };
+        if let Some((block, v)) = registry::read_one_published(c, fmi2_model, vr) {
+            // SAFETY: as above.
+            unsafe { *value = v };
+            block.mark_read();
+            return OK;
+        }
+    } else if (2..=published::SLOTS).contains(&nvr) && !vr.is_null() && !value.is_null() {
+        // SAFETY: FMI 2.0 contract on vr / value (nvr elements each, neither null).
+        let (vrs, values) = unsafe {
+            (
+                std::slice::from_raw_parts(vr, nvr),
+                std::slice::from_raw_parts_mut(value, nvr),
+            )
+        };
+        if let Some(block) = registry::read_published(c, fmi2_model, vrs, values) {
+            block.mark_read();
+            return OK;
+        }
     }
-    // The guarded call, which publishes the values for the next reads.
+    // SAFETY: as the caller's.
+    unsafe { get_reals_guarded(c, vr, nvr, value) }
+}
+
+/// fmi2GetReal through the guard (which publishes the values for the next reads).
+///
+/// # Safety
+/// As fmi2GetReal.
+#[inline(never)]
+unsafe fn get_reals_guarded(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
     dispatch!(c, Call::GetReal, M, |inst| {
         // SAFETY: FMI 2.0 contract on vr / value.
         let (vrs, values) = unsafe { (slice(vr, nvr), slice_mut(value, nvr)) };
         inst.get_reals(vrs, values)
     })
-}
-
-/// fmi2GetReal from the values the instance published after its last step or read
-/// ([`published`]), if no call changed anything since: true if it answered.
-///
-/// # Safety
-/// FMI 2.0 contract on `vr` / `value` (`nvr` elements each unless null).
-#[inline(always)]
-unsafe fn get_published_reals(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *mut fmi2Real,
-) -> bool {
-    if !(1..=published::SLOTS).contains(&nvr) || vr.is_null() || value.is_null() {
-        return false;
-    }
-    // SAFETY: the caller's contract, neither pointer null.
-    let (vrs, values) = unsafe {
-        (
-            std::slice::from_raw_parts(vr, nvr),
-            std::slice::from_raw_parts_mut(value, nvr),
-        )
-    };
-    let fmi2_model = |tag| tag == QuarterCar::TAG || tag == VehicleBody::TAG;
-    match registry::read_published(c, fmi2_model, vrs, values) {
-        Some(block) => {
-            block.mark_read();
-            true
-        }
-        None => false,
-    }
 }
 
 getter!(

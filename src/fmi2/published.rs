@@ -115,6 +115,29 @@ impl Published {
         self.stamp.load(Ordering::Relaxed) == stamp
     }
 
+    /// [`Self::read_for`] of one variable (a master's most common read), its value.
+    #[inline(always)]
+    pub fn read_one_for(
+        &self,
+        pointer_generation: usize,
+        accept: impl FnOnce(u8) -> bool,
+        vr: u32,
+    ) -> Option<f64> {
+        let stamp = self.stamp.load(Ordering::Acquire);
+        let count = (stamp >> COUNT_SHIFT & COUNT_MASK) as usize;
+        let who = stamp >> IDENTITY_SHIFT & IDENTITY_MASK;
+        if stamp & WRITING != 0
+            || who & ((1 << GENERATION_BITS) - 1) != pointer_generation as u64
+            || !accept((who >> GENERATION_BITS) as u8)
+        {
+            return None;
+        }
+        let at = (0..count).find(|&i| self.holds_at(i, count, vr))?;
+        let value = f64::from_bits(self.values.get(at)?.load(Ordering::Relaxed));
+        fence(Ordering::Acquire);
+        (self.stamp.load(Ordering::Relaxed) == stamp).then_some(value)
+    }
+
     /// Whether slot `i` of the `count` held is `vr`'s.
     #[inline(always)]
     fn holds_at(&self, i: usize, count: usize, vr: u32) -> bool {

@@ -199,6 +199,18 @@ pub fn read_published(
         .then_some(block)
 }
 
+/// [`read_published`] of one variable: the block and the value.
+#[inline(always)]
+pub fn read_one_published(
+    c: fmi2Component,
+    accept: impl FnOnce(u8) -> bool,
+    vr: u32,
+) -> Option<(&'static Published, f64)> {
+    let (_, index, generation) = entry_at(c)?;
+    let block = PUBLISHED.get(index)?;
+    Some((block, block.read_one_for(generation, accept, vr)?))
+}
+
 /// Whether `state` is a live instance of the generation a pointer carries.
 #[inline(always)]
 fn is_live_as(state: u64, pointer_generation: usize) -> bool {
