@@ -538,11 +538,19 @@ pub unsafe extern "C" fn fmi3GetFloat64(
 ) -> fmi3Status {
     // The values the instance published after its last step or read, if no call changed
     // anything since (`crate::fmi2::published`); else the guarded call, which publishes them.
-    if nvr == n_values
-        && (1..=published::SLOTS).contains(&nvr)
-        && !vr.is_null()
-        && !values.is_null()
-    {
+    let fmi3 = |tag| tag == <Instance as Registered>::TAG;
+    // Otherwise the guarded call says what is wrong.
+    let arrays = nvr == n_values && !vr.is_null() && !values.is_null();
+    if arrays && nvr == 1 {
+        // SAFETY: FMI 3.0 contract on the arrays (one element each, neither null).
+        let vr = unsafe { *vr };
+        if let Some((block, v)) = registry::read_one_published(instance, fmi3, vr) {
+            // SAFETY: as above.
+            unsafe { *values = v };
+            block.mark_read();
+            return OK;
+        }
+    } else if arrays && (2..=published::SLOTS).contains(&nvr) {
         // SAFETY: FMI 3.0 contract on the arrays (nvr elements each, neither null).
         let (vrs, out) = unsafe {
             (
@@ -550,7 +558,6 @@ pub unsafe extern "C" fn fmi3GetFloat64(
                 std::slice::from_raw_parts_mut(values, nvr),
             )
         };
-        let fmi3 = |tag| tag == <Instance as Registered>::TAG;
         if let Some(block) = registry::read_published(instance, fmi3, vrs, out) {
             block.mark_read();
             return OK;
