@@ -26,6 +26,12 @@
 //!
 //! Only the rare paths take a lock (`SLOW`): freeing, and the log line of a refused concurrent
 //! call, which needs the instance's header while another thread may be about to free it.
+//!
+//! Reads need not take the busy bit: beside the table is one [`Published`] block per entry
+//! ([`super::published`]), also never freed, into which the instance holding the entry writes
+//! the values a read would give; [`read_published`] reads them under the block's sequence
+//! lock, checking the pointer's generation and model against the block's stamp (a freed
+//! instance's block is empty, a new instance's starts empty).
 
 use std::cell::UnsafeCell;
 use std::mem::ManuallyDrop;
