@@ -175,73 +175,8 @@ impl RoadProfile {
         let truncated = (spec.length / dx).ceil() as usize > nodes;
         let length = nodes as f64 * dx;
 
-        // Spectrum: each harmonic's complex amplitude A e^{i phi} in its FFT bin j (n = j / L).
-        let mut spectrum = vec![Complex::new(0.0, 0.0); nodes];
-        let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-        let highest_bin = (nodes / 2 - 1) as f64;
-        let first_bin = (spec.n_min * length).ceil().max(1.0);
-        let end_bin = (spec.n_max * length).ceil().min(highest_bin + 1.0);
-        let bins = (end_bin - first_bin).max(0.0) as usize;
-        let harmonics;
-        if spec.harmonics >= bins {
-            // Dense: as many harmonics as the grid resolves, one per bin, each with the variance
-            // of the PSD over its bin [j - 1/2, j + 1/2] / L (clipped to the band). The profile
-            // repeats only after L >= the drive.
-            harmonics = bins;
-            for b in 0..bins {
-                let j = first_bin + b as f64;
-                let lo = ((j - 0.5) / length).max(spec.n_min);
-                let hi = ((j + 0.5) / length).min(spec.n_max);
-                let lo = if b == 0 { spec.n_min } else { lo };
-                let hi = if b + 1 == bins { spec.n_max } else { hi };
-                let phase = 2.0 * PI * rng.random::<f64>();
-                let amplitude = (2.0 * band_variance(spec.gd_n0, lo, hi)).sqrt();
-                spectrum[j as usize] += Complex::from_polar(amplitude, phase);
-            }
-        } else {
-            // Sparse: N equal bands; each harmonic at a random bin inside its band (the jitter)
-            // with the band's variance.
-            harmonics = spec.harmonics;
-            let band = (spec.n_max - spec.n_min) / spec.harmonics as f64;
-            for k in 0..spec.harmonics {
-                let lo = spec.n_min + k as f64 * band;
-                let hi = lo + band;
-                let jitter: f64 = rng.random();
-                let phase = 2.0 * PI * rng.random::<f64>();
-                let amplitude = (2.0 * band_variance(spec.gd_n0, lo, hi)).sqrt();
-                // Kept inside the band's own bins so that two harmonics never share a bin
-                // (their powers would not add).
-                let (first, end) = ((lo * length).ceil(), (hi * length).ceil());
-                let bin = if end > first {
-                    first + (jitter * (end - first)).floor().min(end - first - 1.0)
-                } else {
-                    ((lo + jitter * band) * length).round()
-                };
-                let bin = bin.clamp(1.0, highest_bin) as usize;
-                spectrum[bin] += Complex::from_polar(amplitude, phase);
-            }
-        }
-        // dq/dx has spectrum X_j * 2 pi i n_j.
-        let mut derivative: Vec<Complex<f64>> = spectrum
-            .iter()
-            .enumerate()
-            .map(|(j, x)| x * Complex::new(0.0, 2.0 * PI * j as f64 / length))
-            .collect();
-        // Unnormalised inverse DFT: y_m = sum_j X_j e^{2 pi i j m / M}; q_m = Im y_m.
-        let fft = FftPlannerScalar::new().plan_fft_inverse(nodes);
-        fft.process(&mut spectrum);
-        fft.process(&mut derivative);
-        let mut grid: Vec<[f32; 2]> = Vec::with_capacity(nodes + 1);
-        grid.extend(
-            spectrum
-                .iter()
-                .zip(&derivative)
-                .map(|(q, d)| [q.im as f32, (d.im * dx) as f32]),
-        );
-        grid.push(grid[0]);
-        // The spectra and the plan are ~6x the grid; freed now, and given back to the OS so
-        // that an instance costs its grid, not the transient of building it (os_memory).
-        drop((spectrum, derivative, fft));
+        let (spectrum, harmonics) = harmonics_spectrum(spec, nodes, length);
+        let grid = grid_of(spectrum, length, dx);
         crate::os_memory::release_freed_heap();
         Ok(RoadProfile {
             dx,
@@ -328,6 +263,90 @@ impl RoadProfile {
     pub fn memory_bytes(&self) -> usize {
         std::mem::size_of::<Self>() + self.nodes.capacity() * std::mem::size_of::<[f32; 2]>()
     }
+}
+
+/// The harmonics' complex amplitudes `A e^{i phi}` in their FFT bins `j` (`n = j / L`) of a grid
+/// of `nodes` over `length` m (bins below `nodes / 2` only), and how many there are.
+fn harmonics_spectrum(spec: &RoadSpec, nodes: usize, length: f64) -> (Vec<Complex<f64>>, usize) {
+    let mut spectrum = vec![Complex::new(0.0, 0.0); nodes];
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let highest_bin = (nodes / 2 - 1) as f64;
+    let first_bin = (spec.n_min * length).ceil().max(1.0);
+    let end_bin = (spec.n_max * length).ceil().min(highest_bin + 1.0);
+    let bins = (end_bin - first_bin).max(0.0) as usize;
+    let harmonics;
+    if spec.harmonics >= bins {
+        // Dense: as many harmonics as the grid resolves, one per bin, each with the variance
+        // of the PSD over its bin [j - 1/2, j + 1/2] / L (clipped to the band). The profile
+        // repeats only after L >= the drive.
+        harmonics = bins;
+        for b in 0..bins {
+            let j = first_bin + b as f64;
+            let lo = ((j - 0.5) / length).max(spec.n_min);
+            let hi = ((j + 0.5) / length).min(spec.n_max);
+            let lo = if b == 0 { spec.n_min } else { lo };
+            let hi = if b + 1 == bins { spec.n_max } else { hi };
+            let phase = 2.0 * PI * rng.random::<f64>();
+            let amplitude = (2.0 * band_variance(spec.gd_n0, lo, hi)).sqrt();
+            spectrum[j as usize] += Complex::from_polar(amplitude, phase);
+        }
+    } else {
+        // Sparse: N equal bands; each harmonic at a random bin inside its band (the jitter)
+        // with the band's variance.
+        harmonics = spec.harmonics;
+        let band = (spec.n_max - spec.n_min) / spec.harmonics as f64;
+        for k in 0..spec.harmonics {
+            let lo = spec.n_min + k as f64 * band;
+            let hi = lo + band;
+            let jitter: f64 = rng.random();
+            let phase = 2.0 * PI * rng.random::<f64>();
+            let amplitude = (2.0 * band_variance(spec.gd_n0, lo, hi)).sqrt();
+            // Kept inside the band's own bins so that two harmonics never share a bin
+            // (their powers would not add).
+            let (first, end) = ((lo * length).ceil(), (hi * length).ceil());
+            let bin = if end > first {
+                first + (jitter * (end - first)).floor().min(end - first - 1.0)
+            } else {
+                ((lo + jitter * band) * length).round()
+            };
+            let bin = bin.clamp(1.0, highest_bin) as usize;
+            spectrum[bin] += Complex::from_polar(amplitude, phase);
+        }
+    }
+    (spectrum, harmonics)
+}
+
+/// The grid's nodes (q, dq/dx, in f32) from the harmonics' spectrum `spectrum` (consumed), plus
+/// the first node again at the end.
+fn grid_of(mut spectrum: Vec<Complex<f64>>, length: f64, dx: f64) -> Vec<[f32; 2]> {
+    let nodes = spectrum.len();
+    // The profile is q_m = Im sum_j X_j e^{2 pi i j m / M} (j < M/2), and dq/dx the same of
+    // X_j 2 pi i n_j. Both are real, so one inverse transform makes both: with their
+    // Hermitian spectra Q_j = X_j / (2i) and P_j = pi n_j X_j (Q_{M-j} = conj Q_j, and P
+    // alike), z = IDFT(Q + i P) has q = Re z and dq/dx = Im z. Half the work of two
+    // transforms of X and of X 2 pi i n; the grid, in f32, is the same node for node
+    // (`one_transform_gives_the_grid_of_two`).
+    let half = nodes / 2;
+    let (low, high) = spectrum.split_at_mut(half);
+    for (j, x) in low.iter_mut().enumerate().skip(1) {
+        let q = Complex::new(0.5 * x.im, -0.5 * x.re);
+        let p = *x * (PI * j as f64 / length);
+        // Q_j + i P_j, and at M - j conj(Q_j) + i conj(P_j).
+        *x = Complex::new(q.re - p.im, q.im + p.re);
+        if let Some(mirror) = high.get_mut(half - j) {
+            *mirror = Complex::new(q.re + p.im, p.re - q.im);
+        }
+    }
+    // Unnormalised inverse DFT: z_m = sum_k Z_k e^{2 pi i k m / M}.
+    let fft = FftPlannerScalar::new().plan_fft_inverse(nodes);
+    fft.process(&mut spectrum);
+    let mut grid: Vec<[f32; 2]> = Vec::with_capacity(nodes + 1);
+    grid.extend(spectrum.iter().map(|z| [z.re as f32, (z.im * dx) as f32]));
+    grid.push(grid[0]);
+    // The spectrum and the plan are ~4x the grid; freed now, and given back to the OS so
+    // that an instance costs its grid, not the transient of building it (os_memory).
+    drop((spectrum, fft));
+    grid
 }
 
 #[cfg(test)]
@@ -457,6 +476,69 @@ mod tests {
         assert!(q.is_finite() && slope.is_finite());
         // Not a distance: no panic (the solver refuses non-finite states before sampling).
         let _ = (road.sample(f64::INFINITY), road.sample(f64::NAN));
+    }
+
+    /// The grid as it was made before: two inverse transforms, of X (q = Im) and of
+    /// X 2 pi i n (dq/dx = Im).
+    fn grid_of_two_transforms(spectrum: &[Complex<f64>], length: f64, dx: f64) -> Vec<[f32; 2]> {
+        let nodes = spectrum.len();
+        let mut q = spectrum.to_vec();
+        let mut d: Vec<Complex<f64>> = spectrum
+            .iter()
+            .enumerate()
+            .map(|(j, x)| x * Complex::new(0.0, 2.0 * PI * j as f64 / length))
+            .collect();
+        let fft = FftPlannerScalar::new().plan_fft_inverse(nodes);
+        fft.process(&mut q);
+        fft.process(&mut d);
+        let mut grid: Vec<[f32; 2]> = q
+            .iter()
+            .zip(&d)
+            .map(|(q, d)| [q.im as f32, (d.im * dx) as f32])
+            .collect();
+        grid.push(grid[0]);
+        grid
+    }
+
+    /// The one packed transform gives the grid the two transforms gave: node for node, bar a
+    /// value that lies within the f64 transforms' rounding of an f32 rounding boundary (then
+    /// one f32 ulp apart). Dense and sparse harmonics, short and long grids, every class.
+    #[test]
+    fn one_transform_gives_the_grid_of_two() {
+        let (mut nodes_compared, mut off_by_one_ulp) = (0, 0);
+        for (class, seed, harmonics, length) in [
+            (1, 1, 2000, 4000.0),
+            (3, 7, 100, 500.0),
+            (0, 3, 1_000_000, 100.0),
+            (7, 11, 20_000, 20_000.0),
+        ] {
+            let s = RoadSpec {
+                harmonics,
+                length,
+                ..spec(class, seed)
+            };
+            let road = RoadProfile::generate(&s).unwrap();
+            let (spectrum, _) = harmonics_spectrum(&s, road.nodes(), road.length());
+            let before = grid_of_two_transforms(&spectrum, road.length(), road.dx);
+            assert_eq!(before.len(), road.nodes.len());
+            for (a, b) in before.iter().zip(&road.nodes) {
+                for (x, y) in a.iter().zip(b) {
+                    nodes_compared += 1;
+                    if x != y {
+                        off_by_one_ulp += 1;
+                        assert_eq!(
+                            (x.to_bits() as i64 - y.to_bits() as i64).abs(),
+                            1,
+                            "{x} {y}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            off_by_one_ulp * 100_000 <= nodes_compared,
+            "{off_by_one_ulp} of {nodes_compared}"
+        );
     }
 
     #[test]

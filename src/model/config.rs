@@ -57,6 +57,13 @@ pub const PILOT_DURATION: f64 = 10.0;
 /// below [`PILOT_DURATION`] for small substeps (each halving doubles the work; at most
 /// [`PILOT_HALVINGS`] of them, so the whole check stays below 8e6 substeps, about a second).
 pub const PILOT_SUBSTEPS: f64 = 2.5e5;
+/// Least share of the static wheel load the tyre must keep on the road at the end of every
+/// substep of the bouncing-wheel check's stretch, run by the FMU's own solver, for the check to
+/// stop there ([`keeps_the_road`]): then RK4's run (which samples the substeps' midpoints too)
+/// cannot see the wheel leave the road either. Within one substep the load moves by
+/// (k_t |dq - vz_u| + c_t |d2q - a_u|) h, about 1 % of it per millisecond even at 1 m/s of tyre
+/// deflection rate on class E: a tenth of this margin.
+pub const PILOT_CLEARANCE: f64 = 0.1;
 /// Most halvings of the substep the bouncing-wheel check tries before it refuses.
 pub const PILOT_HALVINGS: u32 = 4;
 /// Largest difference between the motion at a substep and at half of it, relative to each
@@ -597,6 +604,36 @@ struct PilotRun {
     lifted_off: bool,
 }
 
+/// Whether the experiment's first `duration` s, run by the FMU's own solver at the chosen
+/// substep (the exponential integrator for regular substeps), keep at least
+/// [`PILOT_CLEARANCE`] of the static wheel load on the road at the end of every substep. False
+/// also when the run is discarded or the solver has no exponential integrator.
+fn keeps_the_road(cfg: &Config, duration: f64) -> bool {
+    if cfg.propagator.is_none() {
+        return false;
+    }
+    let external = ExternalInputs::default();
+    let mut y = State::zeros();
+    let q0 = cfg.excitation_at(0.0, &external).q;
+    (y[Z_S], y[Z_U]) = (q0, q0);
+    let mut sim = Simulation::at_rest(0.0, y);
+    let static_load = cfg.car.tyre.static_load;
+    let substeps = (duration / cfg.substep).ceil() as usize;
+    for i in 1..=substeps {
+        if sim.advance(cfg, i as f64 * cfg.substep, &external).is_err() {
+            return false;
+        }
+        let Some(tyre) = sim.cache.as_ref().map(|c| c.now().acc.tyre) else {
+            return false;
+        };
+        // (Written so that NaN fails.)
+        if !(tyre.contact && static_load + tyre.dynamic >= PILOT_CLEARANCE * static_load) {
+            return false;
+        }
+    }
+    true
+}
+
 /// Runs the first `duration` s of the experiment with the internal road at `substep` (the
 /// solver of the FMU itself, statistics on from the start so that the lift-off time counts). A
 /// Discard ends the run early: the comparison then covers the time both runs reached.
@@ -692,6 +729,11 @@ fn check_bouncing(
         .min(PILOT_DURATION)
         .min(PILOT_SUBSTEPS * chosen)
         .max(MTVV_BIN);
+    // Most experiments keep the wheel well on the road: the FMU's own solver (a quarter of
+    // RK4's cost here) says so first, and the substep stands as it would after RK4's run.
+    if keeps_the_road(config, duration) {
+        return Ok(None);
+    }
     let mut coarse = pilot_run(config, chosen, duration);
     // A wheel that stays on the road needs nothing more; a run that is discarded before its
     // first sample will be discarded in the experiment too, with the reason.
@@ -847,5 +889,71 @@ impl Config {
     /// How far fmi2DoStep's currentCommunicationPoint may be from the FMU's time, s.
     pub fn communication_tolerance(&self) -> f64 {
         COMMUNICATION_TOLERANCE_FRACTION * self.substep
+    }
+}
+
+#[cfg(test)]
+mod pilot_tests {
+    use super::*;
+    use crate::model::Model;
+    use crate::model_description::RoadClass;
+
+    /// The configuration of the default experiment on road `class` at `v` m/s, 10 s long; None
+    /// if initialization refuses it.
+    fn config(class: RoadClass, v: f64) -> Option<Config> {
+        let mut m = Model::new();
+        let p = &mut m.variables.parameters;
+        (p.roadClass, p.v) = (class, v);
+        m.setup_experiment(0.0, Some(PILOT_DURATION));
+        m.initialize().ok()?;
+        m.config.map(|c| (*c).clone())
+    }
+
+    /// Where the FMU's own solver keeps the wheel on the road with [`PILOT_CLEARANCE`] to
+    /// spare, RK4's run of the bouncing-wheel check does not see it leave the road either, so
+    /// stopping there gives the substep the whole check gives; elsewhere the check runs as
+    /// before. Classes A to E at 10, 20 and 30 m/s: both outcomes occur.
+    #[test]
+    fn the_clearance_check_stops_only_where_rk4_sees_no_lift_off() {
+        let (mut stopped, mut checked) = (Vec::new(), Vec::new());
+        for class in [
+            RoadClass::A,
+            RoadClass::B,
+            RoadClass::C,
+            RoadClass::D,
+            RoadClass::E,
+        ] {
+            for v in [10.0, 20.0, 30.0] {
+                let Some(cfg) = config(class, v) else {
+                    continue;
+                };
+                let name = format!("class {}, {v} m/s", class.name());
+                if keeps_the_road(&cfg, PILOT_DURATION) {
+                    let rk4 = pilot_run(&cfg, cfg.substep, PILOT_DURATION);
+                    assert!(!rk4.lifted_off, "{name}: RK4 lifts the wheel off");
+                    let least = rk4
+                        .samples
+                        .iter()
+                        .map(|s| s[5])
+                        .fold(f64::INFINITY, f64::min);
+                    assert!(
+                        cfg.car.tyre.static_load + least
+                            >= 0.5 * PILOT_CLEARANCE * cfg.car.tyre.static_load,
+                        "{name}: RK4's least load {least} N"
+                    );
+                    stopped.push(name);
+                } else {
+                    checked.push(name);
+                }
+            }
+        }
+        assert!(
+            stopped.len() >= 6 && !checked.is_empty(),
+            "stopped early: {stopped:?}; checked: {checked:?}"
+        );
+        assert!(
+            stopped.iter().any(|n| n == "class B, 20 m/s"),
+            "{stopped:?}"
+        );
     }
 }
