@@ -316,36 +316,76 @@ fn harmonics_spectrum(spec: &RoadSpec, nodes: usize, length: f64) -> (Vec<Comple
     (spectrum, harmonics)
 }
 
-/// The grid's nodes (q, dq/dx, in f32) from the harmonics' spectrum `spectrum` (consumed), plus
-/// the first node again at the end.
-fn grid_of(mut spectrum: Vec<Complex<f64>>, length: f64, dx: f64) -> Vec<[f32; 2]> {
+/// The grid's nodes (q, dq/dx, in f32) from the harmonics' spectrum `spectrum` (consumed; bins
+/// below `nodes / 2` only), plus the first node again at the end.
+///
+/// The profile is q_m = Im sum_j X_j e^{2 pi i j m / M}, and dq/dx the same of X_j 2 pi i n_j.
+/// Both are real, so one inverse transform makes both: with their Hermitian spectra
+/// Q_j = X_j / (2i) and P_j = pi n_j X_j (Q_{M-j} = conj Q_j, and P alike), z = IDFT(Q + i P)
+/// has q = Re z and dq/dx = Im z. And the road is band-limited: the grid has 8 nodes per
+/// shortest wavelength, so no bin at or above M/8 (M/4, M/2) carries a harmonic, and the
+/// transform splits into R = 4 (2, 1) transforms of M/R points, one per residue r of the node
+/// m = R m' + r (decimation in time): z_{R m' + r} = sum_k (Z_k w^{k r}) e^{2 pi i k m' / (M/R)},
+/// w = e^{2 pi i / M}, where the bins k and M - k fold onto k and M/R - k without meeting.
+/// A quarter of the plan's twiddles (the plan of M points was a third of an initialization)
+/// and slightly less work; the grid, in f32, is node for node the one two transforms of M
+/// points gave but for one f32 ulp in about a million values (`one_transform_gives_the_grid_of_two`).
+fn grid_of(spectrum: Vec<Complex<f64>>, length: f64, dx: f64) -> Vec<[f32; 2]> {
     let nodes = spectrum.len();
-    // The profile is q_m = Im sum_j X_j e^{2 pi i j m / M} (j < M/2), and dq/dx the same of
-    // X_j 2 pi i n_j. Both are real, so one inverse transform makes both: with their
-    // Hermitian spectra Q_j = X_j / (2i) and P_j = pi n_j X_j (Q_{M-j} = conj Q_j, and P
-    // alike), z = IDFT(Q + i P) has q = Re z and dq/dx = Im z. Half the work of two
-    // transforms of X and of X 2 pi i n; the grid, in f32, is the same node for node
-    // (`one_transform_gives_the_grid_of_two`).
     let half = nodes / 2;
-    let (low, high) = spectrum.split_at_mut(half);
-    for (j, x) in low.iter_mut().enumerate().skip(1) {
-        let q = Complex::new(0.5 * x.im, -0.5 * x.re);
-        let p = *x * (PI * j as f64 / length);
-        // Q_j + i P_j, and at M - j conj(Q_j) + i conj(P_j).
-        *x = Complex::new(q.re - p.im, q.im + p.re);
-        if let Some(mirror) = high.get_mut(half - j) {
-            *mirror = Complex::new(q.re + p.im, p.re - q.im);
+    // The highest bin that carries a harmonic decides how far the transform splits.
+    let top = spectrum
+        .iter()
+        .take(half)
+        .rposition(|x| *x != Complex::new(0.0, 0.0))
+        .unwrap_or(0);
+    let split = [4, 2]
+        .into_iter()
+        .find(|&r| nodes.is_multiple_of(r) && 2 * r * top < nodes)
+        .unwrap_or(1);
+    let part = nodes / split;
+    // w^k = e^{2 pi i k / M} for the bins that carry harmonics, each from two table entries
+    // (w^{a S} w^b, k = a S + b) rather than one sin_cos per bin; S = 512.
+    const S: usize = 512;
+    let angle = |k: usize| 2.0 * PI * k as f64 / nodes as f64;
+    let fine: Vec<Complex<f64>> = (0..S).map(|b| Complex::from_polar(1.0, angle(b))).collect();
+    let coarse: Vec<Complex<f64>> = (0..=top / S)
+        .map(|a| Complex::from_polar(1.0, angle(a * S)))
+        .collect();
+    let w = |k: usize| coarse[k / S] * fine[k % S];
+    let fft = FftPlannerScalar::new().plan_fft_inverse(part);
+    let mut grid: Vec<[f32; 2]> = vec![[0.0; 2]; nodes + 1];
+    let mut folded = vec![Complex::new(0.0, 0.0); part];
+    for r in 0..split {
+        folded.fill(Complex::new(0.0, 0.0));
+        for (j, x) in spectrum.iter().enumerate().take(top + 1).skip(1) {
+            let q = Complex::new(0.5 * x.im, -0.5 * x.re);
+            let p = *x * (PI * j as f64 / length);
+            // Z_j = Q_j + i P_j and Z_{M-j} = conj(Q_j) + i conj(P_j), each times w^{k r}.
+            let (z, mirror) = (
+                Complex::new(q.re - p.im, q.im + p.re),
+                Complex::new(q.re + p.im, p.re - q.im),
+            );
+            let twiddle = match r {
+                0 => Complex::new(1.0, 0.0),
+                1 => w(j),
+                2 => w(j) * w(j),
+                _ => w(j) * w(j) * w(j),
+            };
+            folded[j] = z * twiddle;
+            folded[part - j] = mirror * twiddle.conj();
+        }
+        // Unnormalised inverse DFT of M/R points.
+        fft.process(&mut folded);
+        for (m, z) in folded.iter().enumerate() {
+            grid[split * m + r] = [z.re as f32, (z.im * dx) as f32];
         }
     }
-    // Unnormalised inverse DFT: z_m = sum_k Z_k e^{2 pi i k m / M}.
-    let fft = FftPlannerScalar::new().plan_fft_inverse(nodes);
-    fft.process(&mut spectrum);
-    let mut grid: Vec<[f32; 2]> = Vec::with_capacity(nodes + 1);
-    grid.extend(spectrum.iter().map(|z| [z.re as f32, (z.im * dx) as f32]));
-    grid.push(grid[0]);
-    // The spectrum and the plan are ~4x the grid; freed now, and given back to the OS so
-    // that an instance costs its grid, not the transient of building it (os_memory).
-    drop((spectrum, fft));
+    grid[nodes] = grid[0];
+    // The spectrum, the plan and the transform's buffer are about 2.5x the grid; freed now,
+    // and given back to the OS so that an instance costs its grid, not the transient of
+    // building it (os_memory).
+    drop((spectrum, folded, fft));
     grid
 }
 
