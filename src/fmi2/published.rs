@@ -29,9 +29,11 @@
 
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering, fence};
 
-/// Variables a block holds at most: reads of more values per call are cheap per value
+/// Variables a block holds at most: four, so that the block is one cache line (a master
+/// that does other work between its calls finds the line cold: each line costs a miss in the
+/// step that publishes and in the read). Reads of more values per call are cheap per value
 /// through the guarded call (1.7 ns a value for ten).
-pub const SLOTS: usize = 8;
+pub const SLOTS: usize = 4;
 
 // The stamp: bit 0 set while the owner writes; bits 1-4 the number of values held (0: none,
 // the block holds nothing to read); bits 5-14 the publishing instance's identity (the
@@ -63,6 +65,8 @@ pub struct Published {
     /// f64 bits.
     values: [AtomicU64; SLOTS],
 }
+
+const _: () = assert!(std::mem::size_of::<Published>() == 64);
 
 impl Published {
     pub const fn new() -> Self {
@@ -401,16 +405,17 @@ mod tests {
         p.want(&[2, 3]);
         p.want(&[1]);
         assert_eq!(&p.wanted[..p.count], &[1, 2, 3]);
-        p.want(&[10, 11, 12, 13, 14, 15]);
+        p.want(&[10, 11]);
         assert_eq!(
             &p.wanted[..p.count],
-            &[10, 11, 12, 13, 14, 15],
-            "six more do not fit with three: they replace them"
+            &[10, 11],
+            "two more do not fit with three: they replace them"
         );
+        p.want(&[12, 13]);
         p.publish(values(&table));
-        let mut out = [0.0; 6];
-        assert!(read(block, &[15, 14, 13, 12, 11, 10], &mut out));
-        assert_eq!(out, [7.5, 7.0, 6.5, 6.0, 5.5, 5.0]);
+        let mut out = [0.0; 4];
+        assert!(read(block, &[13, 12, 11, 10], &mut out));
+        assert_eq!(out, [6.5, 6.0, 5.5, 5.0]);
         let nine: Vec<u32> = (0..9).collect();
         p.want(&nine);
         assert!(!p.wants_any(), "nine never fit");
