@@ -29,7 +29,6 @@ use super::error::{Error, refuse};
 use super::instance::{Header, Instance};
 use super::logging::{self, Category};
 use super::model_api::{FmuModel, Scalar};
-use super::published;
 use super::registry::{self, Lease, Refusal, Tagged};
 use crate::c_args::{slice, slice_mut, string};
 use crate::model_description::BaseType;
@@ -472,27 +471,9 @@ pub unsafe extern "C" fn fmi2GetReal(
     // The values the instance published after its last step or read ([`published`]), if no
     // call changed anything since; else the guarded call, which publishes them.
     let fmi2_model = |tag| tag == QuarterCar::TAG || tag == VehicleBody::TAG;
-    if nvr == 1 && !vr.is_null() && !value.is_null() {
-        // SAFETY: FMI 2.0 contract on vr / value (one element each, neither null).
-        let vr = unsafe { *vr };
-        if let Some((block, v)) = registry::read_one_published(c, fmi2_model, vr) {
-            // SAFETY: as above.
-            unsafe { *value = v };
-            block.mark_read();
-            return OK;
-        }
-    } else if (2..=published::SLOTS).contains(&nvr) && !vr.is_null() && !value.is_null() {
-        // SAFETY: FMI 2.0 contract on vr / value (nvr elements each, neither null).
-        let (vrs, values) = unsafe {
-            (
-                std::slice::from_raw_parts(vr, nvr),
-                std::slice::from_raw_parts_mut(value, nvr),
-            )
-        };
-        if let Some(block) = registry::read_published(c, fmi2_model, vrs, values) {
-            block.mark_read();
-            return OK;
-        }
+    // SAFETY: FMI 2.0 contract on vr / value (nvr elements each).
+    if unsafe { registry::get_published(c, fmi2_model, vr, nvr, value) } {
+        return OK;
     }
     // SAFETY: as the caller's.
     unsafe { get_reals_guarded(c, vr, nvr, value) }

@@ -217,6 +217,47 @@ pub fn read_one_published(
     Some((block, block.read_one_for(generation, accept, vr)?))
 }
 
+/// fmi2GetReal / fmi3GetFloat64 of `n` values from the block of the instance `c` names, of a
+/// model `accept`s ([`read_one_published`] for one value, [`read_published`] for up to
+/// [`published::SLOTS`]): true if it answered (the block is marked read); false, with `value`
+/// perhaps partly written, for the guarded call to answer.
+///
+/// # Safety
+/// `vr` and `value` point to `n` elements each, unless null.
+#[inline(always)]
+pub unsafe fn get_published(
+    c: fmi2Component,
+    accept: impl FnOnce(u8) -> bool,
+    vr: *const u32,
+    n: usize,
+    value: *mut f64,
+) -> bool {
+    if vr.is_null() || value.is_null() {
+        return false;
+    }
+    let block = if n == 1 {
+        // SAFETY: the caller's contract: one element each, neither null.
+        let vr = unsafe { *vr };
+        read_one_published(c, accept, vr).map(|(block, v)| {
+            // SAFETY: as above.
+            unsafe { *value = v };
+            block
+        })
+    } else if (2..=published::SLOTS).contains(&n) {
+        // SAFETY: the caller's contract: n elements each, neither null.
+        let (vrs, values) = unsafe {
+            (
+                std::slice::from_raw_parts(vr, n),
+                std::slice::from_raw_parts_mut(value, n),
+            )
+        };
+        read_published(c, accept, vrs, values)
+    } else {
+        None
+    };
+    block.map(Published::mark_read).is_some()
+}
+
 /// Whether `state` is a live instance of the generation a pointer carries.
 #[inline(always)]
 fn is_live_as(state: u64, pointer_generation: usize) -> bool {

@@ -36,7 +36,6 @@ use instance::{Type3, call_logger};
 
 use crate::c_args::{slice, slice_mut, string};
 use crate::fmi2::model_api::Scalar;
-use crate::fmi2::published;
 use crate::fmi2::registry::{self, Refusal, Registered};
 use crate::model_description::GUID;
 use model_description::EVENT_INDICATORS;
@@ -539,29 +538,10 @@ pub unsafe extern "C" fn fmi3GetFloat64(
     // The values the instance published after its last step or read, if no call changed
     // anything since (`crate::fmi2::published`); else the guarded call, which publishes them.
     let fmi3 = |tag| tag == <Instance as Registered>::TAG;
-    // Otherwise the guarded call says what is wrong.
-    let arrays = nvr == n_values && !vr.is_null() && !values.is_null();
-    if arrays && nvr == 1 {
-        // SAFETY: FMI 3.0 contract on the arrays (one element each, neither null).
-        let vr = unsafe { *vr };
-        if let Some((block, v)) = registry::read_one_published(instance, fmi3, vr) {
-            // SAFETY: as above.
-            unsafe { *values = v };
-            block.mark_read();
-            return OK;
-        }
-    } else if arrays && (2..=published::SLOTS).contains(&nvr) {
-        // SAFETY: FMI 3.0 contract on the arrays (nvr elements each, neither null).
-        let (vrs, out) = unsafe {
-            (
-                std::slice::from_raw_parts(vr, nvr),
-                std::slice::from_raw_parts_mut(values, nvr),
-            )
-        };
-        if let Some(block) = registry::read_published(instance, fmi3, vrs, out) {
-            block.mark_read();
-            return OK;
-        }
+    // SAFETY: FMI 3.0 contract on the arrays (nvr elements each); a count mismatch is the
+    // guarded call's to report.
+    if nvr == n_values && unsafe { registry::get_published(instance, fmi3, vr, nvr, values) } {
+        return OK;
     }
     // SAFETY: as the caller's.
     unsafe { get_float64s_guarded(instance, vr, nvr, values, n_values) }

@@ -691,17 +691,21 @@ def test_fmi3_outputs_follow_an_input_set_when_they_are_read(lib, md3, vr3):
         lib.fmi3FreeInstance(c)
 
 
+def on_class_d(md3, unzip3, vr3):
+    """A Co-Simulation instance of a 5 s experiment on road class D, in Step Mode, and its log."""
+    fmu, log = make(md3, unzip3)
+    fmu.setInt32([vr3["roadClass"]], [4])
+    fmu.enterInitializationMode(startTime=0.0, stopTime=5.0)
+    fmu.exitInitializationMode()
+    return fmu, log
+
+
 def test_fmi3_outputs_read_late_are_those_of_every_step(md3, unzip3, vr3):
     """fmi3DoStep leaves the outputs to the first read after a step nobody read (as FMI 2.0): an
     instance read every 9th step gives, to the last bit, what one read after every step gives."""
     names = [v.name for v in md3.modelVariables if v.causality == "output" and v.type == "Float64"]
     refs = [vr3[n] for n in names]
-    every, _ = make(md3, unzip3)
-    late, _ = make(md3, unzip3)
-    for fmu in (every, late):
-        fmu.setInt32([vr3["roadClass"]], [4])
-        fmu.enterInitializationMode(startTime=0.0, stopTime=5.0)
-        fmu.exitInitializationMode()
+    (every, _), (late, _) = on_class_d(md3, unzip3, vr3), on_class_d(md3, unzip3, vr3)
     try:
         for k in range(400):
             t = k * 1e-3
@@ -716,19 +720,14 @@ def test_fmi3_outputs_read_late_are_those_of_every_step(md3, unzip3, vr3):
 
 
 def test_fmi3_reads_of_a_few_outputs_are_those_of_reads_of_all(md3, unzip3, vr3):
-    """As FMI 2.0: fmi3GetFloat64 of up to 8 values answers from the values published after the
-    step or the last read, bit for bit those of a read of every output (the guarded call); with
-    logCalls on, every read is logged."""
+    """As FMI 2.0: fmi3GetFloat64 of up to 4 values answers from the values published after the
+    step or the last read, bit for bit those of a read of every output (more than a block holds:
+    the guarded call); with logCalls on, every read is logged."""
     names = [v.name for v in md3.modelVariables if v.causality == "output" and v.type == "Float64"]
-    assert len(names) > 8
+    assert len(names) > 4
     few = [vr3[n] for n in ("a_s", "F_t", "z_susp", "a_wb")]
     every = [vr3[n] for n in names]
-    fast, log = make(md3, unzip3)
-    guarded, _ = make(md3, unzip3)
-    for fmu in (fast, guarded):
-        fmu.setInt32([vr3["roadClass"]], [4])
-        fmu.enterInitializationMode(startTime=0.0, stopTime=5.0)
-        fmu.exitInitializationMode()
+    (fast, log), (guarded, _) = on_class_d(md3, unzip3, vr3), on_class_d(md3, unzip3, vr3)
     try:
         for k in range(500):
             t = k * 1e-3

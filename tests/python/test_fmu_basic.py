@@ -321,12 +321,12 @@ def test_outputs_read_late_are_those_of_every_step(slave, md):
 
 
 def test_reads_of_a_few_outputs_are_those_of_reads_of_all(slave, md):
-    """fmi2GetReal of up to 8 values answers from values published after the step or the last
+    """fmi2GetReal of up to 4 values answers from values published after the step or the last
     read, without the busy bit (docs/performance.md, "sixth session"): a master that reads a few
     outputs, twice and in another order, gets bit for bit what one that reads every output (too
     many to publish: always the guarded call) gets; with logCalls on, every read is logged."""
     outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    assert len(outputs) > 8
+    assert len(outputs) > 4
     few = ["a_s", "F_t", "z_susp", "a_wb"]
     fast = slave(name="fast").start(stop_time=5, roadClass="D", evaluationStart=0.1)
     guarded = slave(name="guarded").start(stop_time=5, roadClass="D", evaluationStart=0.1)
