@@ -176,7 +176,7 @@ impl RoadProfile {
         let length = nodes as f64 * dx;
 
         let (spectrum, harmonics) = harmonics_spectrum(spec, nodes, length);
-        let grid = grid_of(spectrum, length, dx);
+        let grid = grid_of(spectrum, nodes, length, dx);
         crate::os_memory::release_freed_heap();
         Ok(RoadProfile {
             dx,
@@ -266,9 +266,10 @@ impl RoadProfile {
 }
 
 /// The harmonics' complex amplitudes `A e^{i phi}` in their FFT bins `j` (`n = j / L`) of a grid
-/// of `nodes` over `length` m (bins below `nodes / 2` only), and how many there are.
+/// of `nodes` over `length` m (the bins below `nodes / 2`, the only ones that carry any), and
+/// how many there are.
 fn harmonics_spectrum(spec: &RoadSpec, nodes: usize, length: f64) -> (Vec<Complex<f64>>, usize) {
-    let mut spectrum = vec![Complex::new(0.0, 0.0); nodes];
+    let mut spectrum = vec![Complex::new(0.0, 0.0); nodes / 2];
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let highest_bin = (nodes / 2 - 1) as f64;
     let first_bin = (spec.n_min * length).ceil().max(1.0);
@@ -316,8 +317,8 @@ fn harmonics_spectrum(spec: &RoadSpec, nodes: usize, length: f64) -> (Vec<Comple
     (spectrum, harmonics)
 }
 
-/// The grid's nodes (q, dq/dx, in f32) from the harmonics' spectrum `spectrum` (consumed; bins
-/// below `nodes / 2` only), plus the first node again at the end.
+/// The grid's `nodes` nodes (q, dq/dx, in f32) from the harmonics' spectrum `spectrum`
+/// (consumed; the bins below `nodes / 2`), plus the first node again at the end.
 ///
 /// The profile is q_m = Im sum_j X_j e^{2 pi i j m / M}, and dq/dx the same of X_j 2 pi i n_j.
 /// Both are real, so one inverse transform makes both: with their Hermitian spectra
@@ -330,8 +331,7 @@ fn harmonics_spectrum(spec: &RoadSpec, nodes: usize, length: f64) -> (Vec<Comple
 /// A quarter of the plan's twiddles (the plan of M points was a third of an initialization)
 /// and slightly less work; the grid, in f32, is node for node the one two transforms of M
 /// points gave but for one f32 ulp in about a million values (`one_transform_gives_the_grid_of_two`).
-fn grid_of(spectrum: Vec<Complex<f64>>, length: f64, dx: f64) -> Vec<[f32; 2]> {
-    let nodes = spectrum.len();
+fn grid_of(spectrum: Vec<Complex<f64>>, nodes: usize, length: f64, dx: f64) -> Vec<[f32; 2]> {
     let half = nodes / 2;
     // The highest bin that carries a harmonic decides how far the transform splits.
     let top = spectrum
@@ -357,7 +357,10 @@ fn grid_of(spectrum: Vec<Complex<f64>>, length: f64, dx: f64) -> Vec<[f32; 2]> {
     let mut grid: Vec<[f32; 2]> = vec![[0.0; 2]; nodes + 1];
     let mut folded = vec![Complex::new(0.0, 0.0); part];
     for r in 0..split {
-        folded.fill(Complex::new(0.0, 0.0));
+        // The bins the band leaves empty (0, and between k = top and part - top); the others
+        // are written below. The transform before overwrote them all.
+        folded[0] = Complex::new(0.0, 0.0);
+        folded[top + 1..part - top].fill(Complex::new(0.0, 0.0));
         for (j, x) in spectrum.iter().enumerate().take(top + 1).skip(1) {
             let q = Complex::new(0.5 * x.im, -0.5 * x.re);
             let p = *x * (PI * j as f64 / length);
@@ -558,7 +561,8 @@ mod tests {
                 ..spec(class, seed)
             };
             let road = RoadProfile::generate(&s).unwrap();
-            let (spectrum, _) = harmonics_spectrum(&s, road.nodes(), road.length());
+            let (mut spectrum, _) = harmonics_spectrum(&s, road.nodes(), road.length());
+            spectrum.resize(road.nodes(), Complex::new(0.0, 0.0));
             let before = grid_of_two_transforms(&spectrum, road.length(), road.dx);
             assert_eq!(before.len(), road.nodes.len());
             for (a, b) in before.iter().zip(&road.nodes) {
