@@ -78,17 +78,17 @@ impl Published {
         }
     }
 
-    /// The values of `vrs` into `out` (of the same length), if the block holds them for the
-    /// instance that a pointer with `pointer_generation` names, of a model `accept`s (by its
-    /// tag), and nothing changed while they were read; false, with `out` perhaps partly
+    /// The values of `vrs` into `out` (of the same length; `arrays` gives them, and is called
+    /// only once the stamp shows a publication of that instance), if the block holds them for
+    /// the instance that a pointer with `pointer_generation` names, of a model `accept`s (by
+    /// its tag), and nothing changed while they were read; false, with `out` perhaps partly
     /// written, otherwise.
     #[inline(always)]
-    pub fn read_for(
+    pub fn read_for<'a>(
         &self,
         pointer_generation: usize,
         accept: impl FnOnce(u8) -> bool,
-        vrs: &[u32],
-        out: &mut [f64],
+        arrays: impl FnOnce() -> (&'a [u32], &'a mut [f64]),
     ) -> bool {
         let stamp = self.stamp.load(Ordering::Acquire);
         let count = (stamp >> COUNT_SHIFT & COUNT_MASK) as usize;
@@ -100,6 +100,8 @@ impl Published {
         {
             return false;
         }
+        // The caller's arrays are read only now, for an instance that published.
+        let (vrs, out) = arrays();
         for (k, (&vr, slot)) in vrs.iter().zip(out.iter_mut()).enumerate() {
             // A master that reads the same variables every time finds each in its own place.
             let at = if self.holds_at(k, count, vr) {
@@ -125,7 +127,7 @@ impl Published {
         &self,
         pointer_generation: usize,
         accept: impl FnOnce(u8) -> bool,
-        vr: u32,
+        vr: impl FnOnce() -> u32,
     ) -> Option<f64> {
         let stamp = self.stamp.load(Ordering::Acquire);
         let count = (stamp >> COUNT_SHIFT & COUNT_MASK) as usize;
@@ -136,6 +138,8 @@ impl Published {
         {
             return None;
         }
+        // The caller's array is read only now, for an instance that published.
+        let vr = vr();
         let at = (0..count).find(|&i| self.holds_at(i, count, vr))?;
         let value = f64::from_bits(self.values.get(at)?.load(Ordering::Relaxed));
         fence(Ordering::Acquire);
@@ -335,7 +339,7 @@ mod tests {
     }
 
     fn read(block: &Published, vrs: &[u32], out: &mut [f64]) -> bool {
-        block.read_for(5, |tag| tag == 1, vrs, out)
+        block.read_for(5, |tag| tag == 1, || (vrs, out))
     }
 
     fn values(table: &[(u32, f64)]) -> impl Fn(u32) -> Option<f64> + '_ {
@@ -380,12 +384,12 @@ mod tests {
         assert!(read(block, &[3], &mut out));
         for generation in [0, 4, 6, 5 + 64] {
             assert!(
-                !block.read_for(generation, |tag| tag == 1, &[3], &mut out),
+                !block.read_for(generation, |tag| tag == 1, || (&[3], &mut out)),
                 "{generation}"
             );
         }
         assert!(
-            !block.read_for(5, |tag| tag == 2, &[3], &mut out),
+            !block.read_for(5, |tag| tag == 2, || (&[3], &mut out)),
             "another model"
         );
         // A new instance of the entry: the next generation.
@@ -394,7 +398,7 @@ mod tests {
         p.want(&[3]);
         p.publish(values(&[(3, 2.5)]));
         assert!(!read(block, &[3], &mut out), "the old pointer");
-        assert!(block.read_for(6, |tag| tag == 1, &[3], &mut out) && out == [2.5]);
+        assert!(block.read_for(6, |tag| tag == 1, || (&[3], &mut out)) && out == [2.5]);
     }
 
     #[test]

@@ -29,7 +29,7 @@
 //!
 //! Reads need not take the busy bit: beside the table is one [`Published`] block per entry
 //! ([`super::published`]), also never freed, into which the instance holding the entry writes
-//! the values a read would give; [`read_published`] reads them under the block's sequence
+//! the values a read would give; [`get_published`] reads them under the block's sequence
 //! lock, checking the pointer's generation and model against the block's stamp (a freed
 //! instance's block is empty, a new instance's starts empty).
 
@@ -191,7 +191,7 @@ fn entry_at(c: fmi2Component) -> Option<(&'static Entry, usize, usize)> {
 /// block is empty) and nothing changed while they were read; else None, with `out` perhaps
 /// partly written. Only that block is read and nothing is written: a null, foreign or freed
 /// pointer reads only our static atomics.
-#[inline(always)]
+#[cfg(test)]
 pub fn read_published(
     c: fmi2Component,
     accept: impl FnOnce(u8) -> bool,
@@ -201,26 +201,15 @@ pub fn read_published(
     let (_, index, generation) = entry_at(c)?;
     let block = PUBLISHED.get(index)?;
     block
-        .read_for(generation, accept, vrs, out)
+        .read_for(generation, accept, || (vrs, out))
         .then_some(block)
 }
 
-/// [`read_published`] of one variable: the block and the value.
-#[inline(always)]
-pub fn read_one_published(
-    c: fmi2Component,
-    accept: impl FnOnce(u8) -> bool,
-    vr: u32,
-) -> Option<(&'static Published, f64)> {
-    let (_, index, generation) = entry_at(c)?;
-    let block = PUBLISHED.get(index)?;
-    Some((block, block.read_one_for(generation, accept, vr)?))
-}
-
 /// fmi2GetReal / fmi3GetFloat64 of `n` values from the block of the instance `c` names, of a
-/// model `accept`s ([`read_one_published`] for one value, [`read_published`] for up to
-/// [`published::SLOTS`]): true if it answered (the block is marked read); false, with `value`
-/// perhaps partly written, for the guarded call to answer.
+/// model `accept`s (one value, or up to [`published::SLOTS`]): true if it answered (the block
+/// is marked read); false, with `value` perhaps partly written, for the guarded call to answer.
+/// The arrays are read only once `c` is known to name an instance whose block holds values, as
+/// the guarded call reads them only for a live instance.
 ///
 /// # Safety
 /// `vr` and `value` point to `n` elements each, unless null.
@@ -235,27 +224,32 @@ pub unsafe fn get_published(
     if vr.is_null() || value.is_null() {
         return false;
     }
-    let block = if n == 1 {
+    let Some((_, index, generation)) = entry_at(c) else {
+        return false;
+    };
+    let Some(block) = PUBLISHED.get(index) else {
+        return false;
+    };
+    let answered = if n == 1 {
         // SAFETY: the caller's contract: one element each, neither null.
-        let vr = unsafe { *vr };
-        read_one_published(c, accept, vr).map(|(block, v)| {
-            // SAFETY: as above.
-            unsafe { *value = v };
-            block
-        })
+        let read = block.read_one_for(generation, accept, || unsafe { *vr });
+        // SAFETY: as above.
+        read.map(|v| unsafe { *value = v }).is_some()
     } else if (2..=published::SLOTS).contains(&n) {
         // SAFETY: the caller's contract: n elements each, neither null.
-        let (vrs, values) = unsafe {
+        block.read_for(generation, accept, || unsafe {
             (
                 std::slice::from_raw_parts(vr, n),
                 std::slice::from_raw_parts_mut(value, n),
             )
-        };
-        read_published(c, accept, vrs, values)
+        })
     } else {
-        None
+        false
     };
-    block.map(Published::mark_read).is_some()
+    if answered {
+        block.mark_read();
+    }
+    answered
 }
 
 /// Whether `state` is a live instance of the generation a pointer carries.
