@@ -12,51 +12,7 @@
 // A.so and B.so must be different files (copy one build to compare it with itself); QCFG sets
 // roadSource (1 internal, 2 external), airSpring (1 nonlinear, 2 linear) and evaluation (1/0)
 // by their value references in modelDescription/quarter_car.xml.
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-
-typedef void *C;
-typedef struct { void *logger, *allocate, *free, *step_finished, *env; } Callbacks;
-typedef int (*Step)(C, double, double, int);
-typedef int (*GetReal)(C, const unsigned *, size_t, double *);
-
-enum { VR_ROAD_SOURCE = 16, VR_AIR_SPRING = 13, VR_EVALUATION = 63 };
-static const char *GUID = "{76070a0a-4f3e-50fa-b8df-6dfe351a90bf}";
-
-static double now(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return t.tv_sec * 1e9 + t.tv_nsec;
-}
-
-static C make(void *so, Step *step) {
-  C (*instantiate)(const char *, int, const char *, const char *, const Callbacks *, int, int) =
-      dlsym(so, "fmi2Instantiate");
-  int (*setup)(C, int, double, double, int, double) = dlsym(so, "fmi2SetupExperiment");
-  int (*enter)(C) = dlsym(so, "fmi2EnterInitializationMode");
-  int (*leave)(C) = dlsym(so, "fmi2ExitInitializationMode");
-  int (*set_integer)(C, const unsigned *, size_t, const int *) = dlsym(so, "fmi2SetInteger");
-  int (*set_boolean)(C, const unsigned *, size_t, const int *) = dlsym(so, "fmi2SetBoolean");
-  static Callbacks callbacks = {0};
-  C c = instantiate("side_by_side", 1, GUID, "", &callbacks, 0, 0);
-  if (!c) { fprintf(stderr, "fmi2Instantiate failed\n"); exit(2); }
-  const char *cfg = getenv("QCFG");
-  if (cfg) {
-    int road = 1, spring = 1, evaluation = 1;
-    sscanf(cfg, "%d %d %d", &road, &spring, &evaluation);
-    unsigned vi[2] = {VR_ROAD_SOURCE, VR_AIR_SPRING}, vb = VR_EVALUATION;
-    int xi[2] = {road, spring};
-    set_integer(c, vi, 2, xi);
-    set_boolean(c, &vb, 1, &evaluation);
-  }
-  setup(c, 0, 0, 0, 0, 0);
-  enter(c);
-  if (leave(c)) { fprintf(stderr, "initialization failed\n"); exit(3); }
-  *step = dlsym(so, "fmi2DoStep");
-  return c;
-}
+#include "fmu_driver.h"
 
 int main(int argc, char **argv) {
   if (argc < 3) { fprintf(stderr, "usage: %s A.so B.so [rounds]\n", argv[0]); return 1; }
