@@ -604,6 +604,15 @@ struct PilotRun {
     lifted_off: bool,
 }
 
+/// The start of a bouncing-wheel check's run: the car at rest, body and wheel at the road's
+/// height at t = 0.
+fn at_rest_on_the_road(cfg: &Config, external: &ExternalInputs) -> Simulation {
+    let mut y = State::zeros();
+    let q0 = cfg.excitation_at(0.0, external).q;
+    (y[Z_S], y[Z_U]) = (q0, q0);
+    Simulation::at_rest(0.0, y)
+}
+
 /// Whether the experiment's first `duration` s, run by the FMU's own solver at the chosen
 /// substep (the exponential integrator for regular substeps), keep at least
 /// [`PILOT_CLEARANCE`] of the static wheel load on the road at the end of every substep. False
@@ -613,10 +622,7 @@ fn keeps_the_road(cfg: &Config, duration: f64) -> bool {
         return false;
     }
     let external = ExternalInputs::default();
-    let mut y = State::zeros();
-    let q0 = cfg.excitation_at(0.0, &external).q;
-    (y[Z_S], y[Z_U]) = (q0, q0);
-    let mut sim = Simulation::at_rest(0.0, y);
+    let mut sim = at_rest_on_the_road(cfg, &external);
     let static_load = cfg.car.tyre.static_load;
     let substeps = (duration / cfg.substep).ceil() as usize;
     for i in 1..=substeps {
@@ -645,10 +651,7 @@ fn pilot_run(cfg: &Config, substep: f64, duration: f64) -> PilotRun {
     run_cfg.evaluation_start = 0.0;
     run_cfg.evaluate = true;
     let external = ExternalInputs::default();
-    let mut y = State::zeros();
-    let q0 = run_cfg.excitation_at(0.0, &external).q;
-    (y[Z_S], y[Z_U]) = (q0, q0);
-    let mut sim = Simulation::at_rest(0.0, y);
+    let mut sim = at_rest_on_the_road(&run_cfg, &external);
     let samples_wanted = (duration / MTVV_BIN).round().max(1.0) as usize;
     let mut samples = Vec::with_capacity(samples_wanted);
     for i in 1..=samples_wanted {
