@@ -389,7 +389,7 @@ impl Config {
         };
         let propagator = (bodySource == BodySource::Internal)
             .then(|| super::exponential::Propagator::new(&car, &wk, evaluation, choice.substep))
-            .filter(|p| p.is_finite());
+            .filter(|p| p.is_usable());
         let mut config = Config {
             propagator,
             car,
@@ -871,7 +871,7 @@ impl Config {
                     self.evaluate,
                     substep,
                 ))
-                .filter(|p| p.is_finite())
+                .filter(|p| p.is_usable())
             }),
             ..self.clone()
         }

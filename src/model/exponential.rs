@@ -207,7 +207,22 @@ pub(super) struct Filter {
     /// da_w/dt = ca . x + cb a_s + d j_s.
     pub ca: FilterVector,
     pub cb: f64,
+    /// `c` on [`A_W_TAPS`] and `ca` on [`A_W_RATE_TAPS`]: all of them that is not zero (see
+    /// [`Filter::taps_hold`]), which is what the substep multiplies.
+    pub a_w_taps: [f64; A_W_TAPS.len()],
+    pub a_w_rate_taps: [f64; A_W_RATE_TAPS.len()],
 }
+
+/// The filter states a_w reads. Of the four sections in series (ISO 2631-1 Annex A: high-pass,
+/// band-limiting low-pass, a-v transition, upward step), the low-pass's numerator is the
+/// constant w2^2 and the transition's has no s^2 term (b2 = 0 in both): neither passes its input
+/// straight through, so a_w reads nothing of the first two sections' states but through the
+/// low-pass's state 2, and that only by way of the transition's state derivative. Hence `c` is
+/// zero on states 0-3 and d = 0; `ca = A^T c` is zero on states 0, 1 and 3 and `cb = c . b = 0`
+/// (the input drives only state 1). Exact zeros, made from the sections' zero coefficients.
+pub(super) const A_W_TAPS: [usize; 4] = [4, 5, 6, 7];
+/// The filter states da_w/dt reads (see [`A_W_TAPS`]).
+pub(super) const A_W_RATE_TAPS: [usize; 5] = [2, 4, 5, 6, 7];
 
 impl Filter {
     fn new(wk: &WkFilter, h: f64) -> Self {
@@ -215,6 +230,7 @@ impl Filter {
         let (phi, g) = discretise(&ss.a, &ss.b, h);
         let input = hermite(&g);
         let phi: FilterMatrix = phi;
+        let ca = ss.a.transpose() * ss.c;
         Filter {
             columns: std::array::from_fn(|c| {
                 if c < WK_STATES {
@@ -230,9 +246,24 @@ impl Filter {
             }),
             c: ss.c,
             d: ss.d,
-            ca: ss.a.transpose() * ss.c,
+            ca,
             cb: ss.c.dot(&ss.b),
+            a_w_taps: A_W_TAPS.map(|i| ss.c[i]),
+            a_w_rate_taps: A_W_RATE_TAPS.map(|i| ca[i]),
         }
+    }
+
+    /// Whether `c`, `d`, `ca` and `cb` are exact zeros off the taps, so that the taps alone give
+    /// a_w and its rate, bit for bit as the full products would (a sum with an exact zero is the
+    /// other term). A filter without this structure is not the exponential integrator's: the
+    /// solver keeps RK4 for it.
+    pub fn taps_hold(&self) -> bool {
+        let off = |v: &FilterVector, taps: &[usize]| {
+            (0..WK_STATES)
+                .filter(|i| !taps.contains(i))
+                .all(|i| v[i] == 0.0)
+        };
+        off(&self.c, &A_W_TAPS) && off(&self.ca, &A_W_RATE_TAPS) && self.d == 0.0 && self.cb == 0.0
     }
 }
 
@@ -276,9 +307,10 @@ impl Propagator {
         }
     }
 
-    /// Whether the matrices are all finite (extreme parameters can overflow them; then the
-    /// solver keeps RK4).
-    pub fn is_finite(&self) -> bool {
+    /// Whether the matrices are all finite (extreme parameters can overflow them) and the
+    /// filter's output reads only its taps ([`Filter::taps_hold`]); otherwise the solver keeps
+    /// RK4.
+    pub fn is_usable(&self) -> bool {
         let mech = |m: &Mechanics| {
             [
                 &m.free[..],
@@ -294,7 +326,7 @@ impl Propagator {
             && self
                 .filter
                 .as_ref()
-                .is_none_or(|f| f.columns.iter().flatten().all(|v| v.is_finite()))
+                .is_none_or(|f| f.columns.iter().flatten().all(|v| v.is_finite()) && f.taps_hold())
     }
 }
 

@@ -18,7 +18,9 @@ use crate::physics::{Accelerations, AirSpringError, SpringPoint, TyreForce};
 
 use super::ModelError;
 use super::config::{BOUNDARY_SNAP_FRACTION, Config, RoadInput, ulp};
-use super::exponential::{FilterVector, Propagator, combine, combine_filter};
+use super::exponential::{
+    A_W_RATE_TAPS, A_W_TAPS, FilterVector, Propagator, combine, combine_filter,
+};
 use super::rhs::{Excitation, ExternalInputs, Instant, RoadCubic};
 use super::state::{INT_AW2, INT_AW4, INT_FT2, INT_OFF, INT_Z2, State, VZ_S, VZ_U, WK, Z_S, Z_U};
 
@@ -165,18 +167,14 @@ fn mechanics_point_with(
 #[inline]
 fn with_filter(prop: &Propagator, mut p: Point, x: &FilterVector) -> Point {
     if let Some(f) = &prop.filter {
-        p.a_w = pairwise_dot(&f.c, x) + f.d * p.a_s;
-        p.a_w_rate = pairwise_dot(&f.ca, x) + f.cb * p.a_s + f.d * p.jerk;
+        // The taps only (`Filter::taps_hold`): the full products' sums, in the same order, of
+        // the same nonzero terms.
+        let (c, [i4, i5, i6, i7]) = (&f.a_w_taps, A_W_TAPS);
+        p.a_w = (c[0] * x[i4] + c[1] * x[i5]) + (c[2] * x[i6] + c[3] * x[i7]);
+        let (r, [i2, i4, i5, i6, i7]) = (&f.a_w_rate_taps, A_W_RATE_TAPS);
+        p.a_w_rate = r[0] * x[i2] + ((r[1] * x[i4] + r[2] * x[i5]) + (r[3] * x[i6] + r[4] * x[i7]));
     }
     p
-}
-
-/// `a . b` as a tree of sums (((a0 b0 + a1 b1) + (a2 b2 + a3 b3)) + ...): three dependent
-/// additions instead of seven on the path from the filter's state to a_w.
-#[inline(always)]
-fn pairwise_dot(a: &FilterVector, b: &FilterVector) -> f64 {
-    let p: [f64; WK_STATES] = std::array::from_fn(|i| a[i] * b[i]);
-    ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]))
 }
 
 /// The four mechanical states z_s, vz_s, z_u, vz_u.
@@ -1096,6 +1094,51 @@ mod tests {
             m.do_step(comm).unwrap();
         }
         m
+    }
+
+    /// a_w and its rate from the filter's taps alone are the full products `c . x + d a_s` and
+    /// `ca . x + cb a_s + d j_s`, summed as a balanced tree, bit for bit: the ISO Wk filter's
+    /// structure holds (`Filter::taps_hold`) at every substep, and the dropped terms are exact
+    /// zeros. Filter states of every magnitude and sign, a_s and jerk nonzero.
+    #[test]
+    fn a_w_from_the_taps_is_the_full_product() {
+        let cfg = &*crate::model::default_config();
+        let prop = cfg.propagator.as_ref().expect("the exponential integrator");
+        let f = prop.filter.as_ref().expect("the evaluation on");
+        assert!(f.taps_hold());
+        for h in [1e-4, 1e-3, 5e-3] {
+            let filter = super::super::exponential::Propagator::new(&cfg.car, &cfg.wk, true, h);
+            assert!(filter.is_usable(), "{h}");
+        }
+        // A filter that reads a state off the taps is not the exponential integrator's.
+        let mut broken = f.clone();
+        broken.c[0] = 1e-300;
+        assert!(!broken.taps_hold());
+        let pairwise = |a: &super::FilterVector, b: &super::FilterVector| {
+            let p: [f64; 8] = std::array::from_fn(|i| a[i] * b[i]);
+            ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]))
+        };
+        let point = super::mechanics_point(
+            cfg,
+            prop,
+            &cfg.excitation_at(0.0, &Default::default()),
+            0.0,
+            [0.01, -0.3, 0.002, 0.5],
+        )
+        .unwrap();
+        assert!(point.a_s != 0.0 && point.jerk != 0.0);
+        for k in 0..200 {
+            let x = super::FilterVector::from_fn(|i, _| {
+                let v = ((k * 8 + i) as f64 * 0.737).sin();
+                v * 10f64.powi((k % 13) as i32 - 6)
+            });
+            let p = super::with_filter(prop, point, &x);
+            assert_eq!(p.a_w, pairwise(&f.c, &x) + f.d * point.a_s);
+            assert_eq!(
+                p.a_w_rate,
+                pairwise(&f.ca, &x) + f.cb * point.a_s + f.d * point.jerk
+            );
+        }
     }
 
     /// Issue 15's accuracy target: each statistic within 1e-7 (relative) of the converged
