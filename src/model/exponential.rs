@@ -76,16 +76,50 @@ fn hermite<const N: usize>(g: &[SVector<f64, N>; 4]) -> [SVector<f64, N>; 4] {
     ]
 }
 
+/// A column of the substep's matrices, 16-byte aligned. The products below are vectorised to
+/// pairs (SSE2's `mulpd`, baseline x86-64), and SSE2 reads a pair straight from memory only at an
+/// aligned address: with the columns aligned, the multiply takes its operand from memory, and
+/// the separate unaligned load of every pair (about 50 per substep) goes. Same operations, same
+/// order, same results.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(16))]
+pub(super) struct Column<const R: usize>(pub [f64; R]);
+
+impl<const R: usize> std::ops::Deref for Column<R> {
+    type Target = [f64; R];
+    #[inline(always)]
+    fn deref(&self) -> &[f64; R] {
+        &self.0
+    }
+}
+
+impl<const R: usize> From<[f64; R]> for Column<R> {
+    fn from(values: [f64; R]) -> Self {
+        Column(values)
+    }
+}
+
+impl From<Vector4<f64>> for Column<4> {
+    fn from(v: Vector4<f64>) -> Self {
+        Column(v.into())
+    }
+}
+
+/// Every element of `columns` is finite.
+fn all_finite<const R: usize>(columns: &[Column<R>]) -> bool {
+    columns.iter().flat_map(|c| c.iter()).all(|v| v.is_finite())
+}
+
 /// `sum_c columns[c] u[c]`: a matrix-vector product over columns, which the compiler unrolls
 /// and vectorises for these fixed sizes.
 #[inline(always)]
 pub(super) fn combine<const R: usize, const C: usize>(
-    columns: &[[f64; R]; C],
+    columns: &[Column<R>; C],
     u: &[f64; C],
 ) -> [f64; R] {
     let mut acc = [0.0; R];
     for (column, &weight) in columns.iter().zip(u) {
-        for (a, m) in acc.iter_mut().zip(column) {
+        for (a, m) in acc.iter_mut().zip(column.iter()) {
             *a += m * weight;
         }
     }
@@ -100,7 +134,7 @@ pub(super) fn combine<const R: usize, const C: usize>(
 /// 72 products instead of 96.
 #[inline(always)]
 pub(super) fn combine_filter(
-    columns: &[[f64; WK_STATES]; WK_STATES + 4],
+    columns: &[Column<WK_STATES>; WK_STATES + 4],
     u: &[f64; WK_STATES + 4],
 ) -> [f64; WK_STATES] {
     /// `acc[FIRST..] += column[FIRST..] * weight`, its bounds constant so that it unrolls.
@@ -143,18 +177,18 @@ pub(super) struct Mechanics {
     /// The responses to the tyre force's monomials (4 columns) and `e^{Ah}` (4): the road's
     /// first, since it is known early, and the state's last, since it is the end of the last
     /// substep (the chain of dependent additions after it is then four long, not eight).
-    pub free: [[f64; 4]; 8],
+    pub free: [Column<4>; 8],
     /// The responses to the remainder's start data `(rho_0, h rho'_0)` when its end is
     /// extrapolated linearly from them (`rho_1 = rho_0 + h rho'_0`, `h rho'_1 = h rho'_0`).
-    pub predict: [[f64; 4]; 2],
+    pub predict: [Column<4>; 2],
     /// The responses to the remainder's end data `(rho_1, h rho'_1)`.
-    pub correct: [[f64; 4]; 2],
+    pub correct: [Column<4>; 2],
     /// With the tyre in contact on the internal road: `free` with the tyre force's columns
     /// replaced by the responses to the road's Hermite data `(q_0, dq_0, q_1, dq_1)` at both
     /// ends. The tyre force `k_t q + c_t dq` of the road's cubic Hermite interpolant is linear
     /// in those four numbers, so its monomial coefficients and their responses fold into these
     /// columns at initialization: a substep takes the road samples as they are.
-    pub free_road_hermite: [[f64; 4]; 8],
+    pub free_road_hermite: [Column<4>; 8],
 }
 
 impl Mechanics {
@@ -184,11 +218,11 @@ impl Mechanics {
         Mechanics {
             free: std::array::from_fn(|c| match c {
                 0..4 => tyre[c].into(),
-                _ => column(&phi, c - 4),
+                _ => column(&phi, c - 4).into(),
             }),
             free_road_hermite: std::array::from_fn(|c| match c {
-                0..4 => road_hermite(c),
-                _ => column(&phi, c - 4),
+                0..4 => road_hermite(c).into(),
+                _ => column(&phi, c - 4).into(),
             }),
             predict: [(r0 + r2).into(), (r1 + r2 + r3).into()],
             correct: [r2.into(), r3.into()],
@@ -200,7 +234,7 @@ impl Mechanics {
 /// `e^{A_f h}` (8) and the responses to the body acceleration's Hermite data (4).
 #[derive(Clone, Debug)]
 pub(super) struct Filter {
-    pub columns: [[f64; WK_STATES]; WK_STATES + 4],
+    pub columns: [Column<WK_STATES>; WK_STATES + 4],
     /// a_w = c . x + d a_s.
     pub c: FilterVector,
     pub d: f64,
@@ -239,9 +273,9 @@ impl Filter {
                     // `combine_filter` skips, so it is made exactly zero.
                     let mut col = column(&phi, c);
                     col[..c & !1].fill(0.0);
-                    col
+                    Column(col)
                 } else {
-                    input[c - WK_STATES].into()
+                    Column(input[c - WK_STATES].into())
                 }
             }),
             c: ss.c,
@@ -319,14 +353,14 @@ impl Propagator {
                 &m.correct[..],
             ]
             .iter()
-            .all(|columns| columns.iter().flatten().all(|v| v.is_finite()))
+            .all(|columns| all_finite(columns))
         };
         mech(&self.contact)
             && self.air.as_ref().is_none_or(mech)
             && self
                 .filter
                 .as_ref()
-                .is_none_or(|f| f.columns.iter().flatten().all(|v| v.is_finite()) && f.taps_hold())
+                .is_none_or(|f| all_finite(&f.columns) && f.taps_hold())
     }
 }
 
