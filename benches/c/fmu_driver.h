@@ -16,6 +16,7 @@ typedef void *C;
 typedef struct { void *logger, *allocate, *free, *step_finished, *env; } Callbacks;
 typedef int (*Step)(C, double, double, int);
 typedef int (*GetReal)(C, const unsigned *, size_t, double *);
+typedef int (*GetInteger)(C, const unsigned *, size_t, int *);
 
 enum { VR_ROAD_SOURCE = 16, VR_AIR_SPRING = 13, VR_EVALUATION = 63 };
 static const char *GUID = "{76070a0a-4f3e-50fa-b8df-6dfe351a90bf}";

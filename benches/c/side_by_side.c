@@ -1,13 +1,15 @@
 // Side-by-side timing of two builds of the FMU's library (docs/performance.md, "Issue 15,
 // third session" and "fourth session"): loads both (dlopen), makes one Co-Simulation instance of
 // each and runs rounds of QN fmi2DoStep(QH) calls on each in turn (with QGET, each followed by
-// fmi2GetReal of the output with that value reference, as a master's step); prints each build's minimum over the
-// rounds (ns per step) and the ratio B/A. Run it in both orders (the build loaded first may
+// fmi2GetReal of the output with that value reference, as a master's step; with QGETI too,
+// preceded by fmi2GetInteger of the Integer with that reference, e.g. 55 comfortLevel); prints
+// each build's minimum over the rounds (ns per step) and the ratio B/A. Run it in both orders (the build loaded first may
 // read faster) and take the geometric mean of B/A and A/B. CPU time of the thread, not wall
 // time: the machine may be shared.
 //
 //   gcc -O2 -o side_by_side benches/c/side_by_side.c -ldl
-//   [QCFG="roadSource airSpring evaluation"] [QH=0.001] [QN=10000] [QGET=39] ./side_by_side A.so B.so [rounds]
+//   [QCFG="roadSource airSpring evaluation"] [QH=0.001] [QN=10000] [QGET=39 [QGETI=55]]
+//     ./side_by_side A.so B.so [rounds]
 //
 // A.so and B.so must be different files (copy one build to compare it with itself); QCFG sets
 // roadSource (1 internal, 2 external), airSpring (1 nonlinear, 2 linear) and evaluation (1/0)
@@ -21,9 +23,12 @@ int main(int argc, char **argv) {
   Step fa, fb;
   C a = make(sa, &fa), b = make(sb, &fb);
   GetReal ga = dlsym(sa, "fmi2GetReal"), gb = dlsym(sb, "fmi2GetReal");
-  int get = getenv("QGET") != NULL;
+  GetInteger ia = dlsym(sa, "fmi2GetInteger"), ib = dlsym(sb, "fmi2GetInteger");
+  int get = getenv("QGET") != NULL, geti = get && getenv("QGETI") != NULL;
   unsigned vr = get ? (unsigned)atoi(getenv("QGET")) : 0;
+  unsigned vri = geti ? (unsigned)atoi(getenv("QGETI")) : 0;
   double value = 0, sum = 0;
+  int level = 0;
   int rounds = argc > 3 ? atoi(argv[3]) : 1000;
   int n = getenv("QN") ? atoi(getenv("QN")) : 10000;
   double h = getenv("QH") ? atof(getenv("QH")) : 1e-3;
@@ -32,11 +37,13 @@ int main(int argc, char **argv) {
     double s0 = now();
     for (int i = 0; i < n; i++) {
       if (fa(a, t + i * h, h, 1)) { fprintf(stderr, "A: step refused\n"); return 4; }
+      if (geti) { ia(a, &vri, 1, &level); sum += level; }
       if (get) { ga(a, &vr, 1, &value); sum += value; }
     }
     double s1 = now();
     for (int i = 0; i < n; i++) {
       if (fb(b, t + i * h, h, 1)) { fprintf(stderr, "B: step refused\n"); return 4; }
+      if (geti) { ib(b, &vri, 1, &level); sum += level; }
       if (get) { gb(b, &vr, 1, &value); sum += value; }
     }
     double s2 = now();

@@ -404,6 +404,26 @@ impl Call {
         )
     }
 
+    /// Calls that only read: they change nothing a read of a published value gives (no input,
+    /// parameter, state, time or log category), so they leave the published values in place
+    /// (`super::published`); a master that reads an Integer or a status beside its Real outputs
+    /// every step keeps the reads without the busy bit. fmi2GetReal is not one of them: it
+    /// publishes what it read, after withdrawing what was there. A refused call withdraws them
+    /// all the same (it may leave the instance in Error).
+    pub fn reads_only(self) -> bool {
+        matches!(
+            self,
+            Call::GetInteger
+                | Call::GetBoolean
+                | Call::GetString
+                | Call::GetStatus
+                | Call::GetRealStatus
+                | Call::GetIntegerStatus
+                | Call::GetBooleanStatus
+                | Call::GetStringStatus
+        )
+    }
+
     /// The states `kind` allows this call in, for messages.
     pub fn allowed_states(self, kind: Kind, has_continuous_states: bool) -> Vec<State> {
         kind.states()

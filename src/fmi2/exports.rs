@@ -124,9 +124,12 @@ fn guard<M: FmuModel>(
     // The status is made inside: catch_unwind then passes a small value, not the Result.
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         let inst = lease.instance();
-        // Any call may change what a read gives: readers without the busy bit fall back to
-        // this guarded path until a read or a step publishes again.
-        inst.publisher.withdraw();
+        // A call may change what a read gives: readers without the busy bit fall back to this
+        // guarded path until a read or a step publishes again. Calls that only read leave the
+        // published values (`Call::reads_only`; `failed` withdraws them if such a call fails).
+        if !call.reads_only() {
+            inst.publisher.withdraw();
+        }
         inst.log_call(call);
         let result = inst.check_state(call).and_then(|()| {
             if call.evaluates_model() && inst.state == State::InitializationMode {
@@ -149,6 +152,7 @@ fn guard<M: FmuModel>(
 #[cold]
 #[inline(never)]
 fn failed<M: FmuModel>(inst: &mut Instance<M>, call: Call, error: Error) -> fmi2Status {
+    inst.publisher.withdraw();
     if matches!(error, Error::Failed(_)) {
         inst.state = State::Error;
     }
@@ -164,6 +168,7 @@ fn failed<M: FmuModel>(inst: &mut Instance<M>, call: Call, error: Error) -> fmi2
 #[cold]
 #[inline(never)]
 fn panicked<M: FmuModel>(inst: &mut Instance<M>, call: Call) -> fmi2Status {
+    inst.publisher.withdraw();
     inst.state = State::Fatal;
     inst.log(
         FATAL,

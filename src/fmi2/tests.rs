@@ -17,7 +17,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use fmi::fmi2::binding::{
     fmi2CallbackFunctions, fmi2Component, fmi2EventInfo, fmi2FMUstate, fmi2Status,
     fmi2Status_fmi2Error as ERROR, fmi2Status_fmi2OK as OK, fmi2StatusKind_fmi2LastSuccessfulTime,
-    fmi2String, fmi2Type_fmi2CoSimulation, fmi2Type_fmi2ModelExchange,
+    fmi2StatusKind_fmi2Terminated, fmi2String, fmi2Type_fmi2CoSimulation,
+    fmi2Type_fmi2ModelExchange,
 };
 
 use super::calls::{Call, Cell, Kind, State};
@@ -1463,11 +1464,13 @@ fn reads_without_the_busy_bit_are_the_guarded_reads() {
     }
 }
 
-/// Every call but fmi2GetReal withdraws the published values before it runs, so that what it
-/// changes (an input, the log categories, the state) is never hidden by them; a step after
-/// which nothing was read publishes nothing (its outputs wait for the first read).
+/// Every call that may change a read (all but fmi2GetReal and the calls that only read)
+/// withdraws the published values before it runs, so that what it changes (an input, the log
+/// categories, the state) is never hidden by them; a call that only reads leaves them, unless
+/// it fails; a step after which nothing was read publishes nothing (its outputs wait for the
+/// first read).
 #[test]
-fn every_other_call_withdraws_the_published_values() {
+fn every_call_that_may_change_a_read_withdraws_the_published_values() {
     let f = Fmu::external(Kind::CoSimulation);
     f.exit();
     let mut t = 0.0;
@@ -1484,9 +1487,9 @@ fn every_other_call_withdraws_the_published_values() {
     assert!(published(f.c, &[vr::F_t]).is_none());
     assert_eq!(read()[1], 0.01);
     for call in [
-        &|| unsafe { fmi2GetInteger(f.c, &vr::roadSource, 1, &mut 0) },
         &|| f.states().0,
         &|| unsafe { fmi2SetDebugLogging(f.c, 0, 0, null()) },
+        &|| unsafe { fmi2SetRealInputDerivatives(f.c, &vr::q_in, 1, &1, &0.0) },
     ] as [&dyn Fn() -> fmi2Status; 3]
     {
         read();
@@ -1494,6 +1497,29 @@ fn every_other_call_withdraws_the_published_values() {
         call();
         assert!(published(f.c, &[vr::F_t]).is_none());
     }
+    // Calls that only read leave them; the fast read after them is still the guarded one.
+    let only_reads = [
+        &|| unsafe { fmi2GetInteger(f.c, &vr::roadSource, 1, &mut 0) },
+        &|| unsafe { fmi2GetInteger(f.c, &vr::comfortLevel, 1, &mut 0) },
+        &|| unsafe { fmi2GetBoolean(f.c, &vr::tyreLiftOff, 1, &mut 0) },
+        &|| unsafe { fmi2GetRealStatus(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut 0.0) },
+        &|| unsafe { fmi2GetBooleanStatus(f.c, fmi2StatusKind_fmi2Terminated, &mut 0) },
+    ] as [&dyn Fn() -> fmi2Status; 5];
+    for call in only_reads {
+        let before = read();
+        assert!(published(f.c, &[vr::F_t]).is_some());
+        assert_eq!(call(), OK);
+        assert_eq!(published(f.c, &[vr::F_t, vr::q]), Some(before.to_vec()));
+        step(&mut t);
+        assert!(
+            published(f.c, &[vr::F_t]).is_some(),
+            "a step after a read publishes"
+        );
+    }
+    // One that fails (an unknown reference) withdraws them.
+    read();
+    assert_eq!(unsafe { fmi2GetInteger(f.c, &999_999, 1, &mut 0) }, ERROR);
+    assert!(published(f.c, &[vr::F_t]).is_none());
     // A step after a read publishes; a step after an unread one does not.
     read();
     step(&mut t);

@@ -50,6 +50,26 @@ fn guard(
     function: &'static str,
     body: impl FnOnce(&mut Instance) -> fmi3Status,
 ) -> fmi3Status {
+    guard_as(c, function, false, body)
+}
+
+/// [`guard`] for a call that only reads (the Int32, Int64 and Boolean getters): it leaves
+/// the published values in place unless it fails (as `crate::fmi2::calls::Call::reads_only`).
+fn guard_reading(
+    c: fmi3Instance,
+    function: &'static str,
+    body: impl FnOnce(&mut Instance) -> fmi3Status,
+) -> fmi3Status {
+    guard_as(c, function, true, body)
+}
+
+#[inline(always)]
+fn guard_as(
+    c: fmi3Instance,
+    function: &'static str,
+    reads_only: bool,
+    body: impl FnOnce(&mut Instance) -> fmi3Status,
+) -> fmi3Status {
     // The registry recognises the pointer by arithmetic (null, freed, foreign and FMI 2.0
     // instances are refused unread) and takes the entry's busy bit for this call.
     let lease = match registry::acquire(c) {
@@ -60,10 +80,13 @@ fn guard(
         Err(refusal) => return refused(function, refusal),
     };
     let instance = lease.instance();
-    // Any call may change what a read gives: readers without the busy bit fall back to this
-    // guarded path until a read or a step publishes again (`crate::fmi2::published`).
-    instance.publisher.withdraw();
-    match catch_unwind(AssertUnwindSafe(|| {
+    // A call may change what a read gives: readers without the busy bit fall back to this
+    // guarded path until a read or a step publishes again (`crate::fmi2::published`). A call
+    // that only reads leaves the published values, unless it fails.
+    if !reads_only {
+        instance.publisher.withdraw();
+    }
+    let status = match catch_unwind(AssertUnwindSafe(|| {
         instance.log_call(function);
         body(instance)
     })) {
@@ -71,7 +94,11 @@ fn guard(
         Err(_) => instance.fatal(&format!(
             "{function}: internal error (panic); the instance is unusable"
         )),
+    };
+    if reads_only && status != OK {
+        instance.publisher.withdraw();
     }
+    status
 }
 
 /// A call on a pointer the registry refused: a concurrent call is logged to the instance's
@@ -489,7 +516,7 @@ macro_rules! getter {
             values: *mut $c_type,
             n_values: usize,
         ) -> fmi3Status {
-            guard(instance, stringify!($name), |inst| {
+            guard_reading(instance, stringify!($name), |inst| {
                 if !inst.check_counts(stringify!($name), nvr, n_values) {
                     return ERROR;
                 }

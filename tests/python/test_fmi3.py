@@ -722,7 +722,8 @@ def test_fmi3_outputs_read_late_are_those_of_every_step(md3, unzip3, vr3):
 def test_fmi3_reads_of_a_few_outputs_are_those_of_reads_of_all(md3, unzip3, vr3):
     """As FMI 2.0: fmi3GetFloat64 of up to 4 values answers from the values published after the
     step or the last read, bit for bit those of a read of every output (more than a block holds:
-    the guarded call); with logCalls on, every read is logged."""
+    the guarded call), also with an Int32 read between them (a call that only reads leaves the
+    published values); with logCalls on, every read is logged."""
     names = [v.name for v in md3.modelVariables if v.causality == "output" and v.type == "Float64"]
     assert len(names) > 4
     few = [vr3[n] for n in ("a_s", "F_t", "z_susp", "a_wb")]
@@ -735,6 +736,8 @@ def test_fmi3_reads_of_a_few_outputs_are_those_of_reads_of_all(md3, unzip3, vr3)
             guarded.doStep(t, 1e-3)
             values = dict(zip(every, guarded.getFloat64(every)))
             assert fast.getFloat64(few) == [values[r] for r in few], k
+            level = [vr3["comfortLevel"]]
+            assert fast.getInt32(level) == guarded.getInt32(level), k
             assert fast.getFloat64(few[::-1]) == [values[r] for r in few[::-1]], k
         fast.setDebugLogging(True, ["logCalls"])
         fast.doStep(0.5, 1e-3)

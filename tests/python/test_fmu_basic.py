@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import fmi2LastSuccessfulTime
 from fmpy.validation import validate_fmu
 
 import linear_theory
@@ -324,7 +325,9 @@ def test_reads_of_a_few_outputs_are_those_of_reads_of_all(slave, md):
     """fmi2GetReal of up to 4 values answers from values published after the step or the last
     read, without the busy bit (docs/performance.md, "sixth session"): a master that reads a few
     outputs, twice and in another order, gets bit for bit what one that reads every output (too
-    many to publish: always the guarded call) gets; with logCalls on, every read is logged."""
+    many to publish: always the guarded call) gets, also when it reads an Integer output and a
+    status between them (calls that only read leave the published values); with logCalls on,
+    every read is logged."""
     outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     assert len(outputs) > 4
     few = ["a_s", "F_t", "z_susp", "a_wb"]
@@ -335,6 +338,8 @@ def test_reads_of_a_few_outputs_are_those_of_reads_of_all(slave, md):
         guarded.step(1e-3)
         every = dict(zip(outputs, guarded.get_reals(*outputs)))
         assert fast.get_reals(*few) == [every[n] for n in few], k
+        assert fast.get("comfortLevel") == guarded.get("comfortLevel"), k
+        assert fast.fmu.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx((k + 1) * 1e-3)
         assert fast.get_reals(*few[::-1]) == [every[n] for n in few[::-1]], k
         assert fast.get("F_t") == every["F_t"], k
     fast.fmu.setDebugLogging(True, ["logCalls"])
