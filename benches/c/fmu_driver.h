@@ -18,7 +18,7 @@ typedef int (*Step)(C, double, double, int);
 typedef int (*GetReal)(C, const unsigned *, size_t, double *);
 typedef int (*GetInteger)(C, const unsigned *, size_t, int *);
 
-enum { VR_ROAD_SOURCE = 16, VR_AIR_SPRING = 13, VR_EVALUATION = 63 };
+enum { VR_ROAD_SOURCE = 16, VR_AIR_SPRING = 13, VR_EVALUATION = 63, VR_ROAD_CLASS = 19 };
 static const char *GUID = "{76070a0a-4f3e-50fa-b8df-6dfe351a90bf}";
 
 static inline double now(void) {
@@ -48,6 +48,12 @@ static inline C make_until(void *so, double stop) {
     int xi[2] = {road, spring};
     set_integer(c, vi, 2, xi);
     set_boolean(c, &vb, 1, &evaluation);
+  }
+  // QCLASS: the internal road's class (1 = A ... 5 = E; class E lifts the wheel off).
+  if (getenv("QCLASS")) {
+    unsigned vc = VR_ROAD_CLASS;
+    int road_class = atoi(getenv("QCLASS"));
+    set_integer(c, &vc, 1, &road_class);
   }
   setup(c, 0, 0, 0, stop > 0, stop > 0 ? stop : 0);
   enter(c);

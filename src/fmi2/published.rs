@@ -15,7 +15,9 @@
 //! into it the values of up to [`SLOTS`] variables the importer read last ([`Publisher`]),
 //! at the end of a step after which something was read, and at a guarded read, when a read
 //! would give exactly those values (Co-Simulation, StepComplete, outputs up to date, no call
-//! logging). Every other call withdraws them before it runs, freeing an instance empties its
+//! logging). Every other call that may change a read withdraws them before it runs (calls that
+//! only read, such as fmi2GetInteger and the status getters, leave them unless they fail:
+//! `super::calls::Call::reads_only`), freeing an instance empties its
 //! block, and a new instance starts with it empty. The block's stamp carries, besides the
 //! change count, the pointer generation and model tag of the instance that published, so a
 //! reader checks the pointer it was given against the stamp alone: it takes the stamp, reads

@@ -166,6 +166,8 @@ pub struct Model {
     /// anchor time are filled in when a step starts (the tracks are not copied per step).
     external: ExternalInputs,
     start_time: f64,
+    /// `ulp(start_time)`, the start's clock resolution (set with it: [`Self::set_start_time`]).
+    start_resolution: f64,
     stop_time: Option<f64>,
     /// The time as the importer sees it: its last communication point (or fmi2SetTime), which
     /// the FMU reports back unchanged; the solver runs in `sim.time`, time since the start.
@@ -191,6 +193,7 @@ impl Model {
             variables: Variables::default(),
             external: ExternalInputs::default(),
             start_time: 0.0,
+            start_resolution: config::ulp(0.0),
             stop_time: None,
             clock: 0.0,
             config: None,
@@ -203,11 +206,17 @@ impl Model {
     /// Whether a double resolves the substep at these times is checked at initialization,
     /// when the substep is known.
     pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) {
-        self.start_time = start_time;
+        self.set_start_time(start_time);
         self.stop_time = stop_time;
         self.sim.time = 0.0;
         self.clock = start_time;
         self.config = None;
+    }
+
+    /// The start time, and with it its resolution (every step reads it).
+    fn set_start_time(&mut self, start_time: f64) {
+        self.start_time = start_time;
+        self.start_resolution = config::ulp(start_time);
     }
 
     /// The current (absolute) time, s: the importer's last communication point. Internally the
@@ -367,14 +376,22 @@ impl Model {
                 "the communication point",
             )));
         }
-        let result = self.advance_to(elapsed_end, leave_outputs);
         // Where the step ended: the importer's point, or where a Discard cut it.
-        self.clock = if result.is_ok() {
-            t_end
-        } else {
-            self.absolute(self.sim.time)
-        };
-        result.map_err(|e| self.absolute_error(e))
+        match self.advance_to(elapsed_end, leave_outputs) {
+            Ok(substeps) => {
+                self.clock = t_end;
+                Ok(substeps)
+            }
+            Err(e) => Err(self.cut_short(e)),
+        }
+    }
+
+    /// A step that failed ends where its last substep did; its error in absolute time.
+    #[cold]
+    #[inline(never)]
+    fn cut_short(&mut self, e: ModelError) -> ModelError {
+        self.clock = self.absolute(self.sim.time);
+        self.absolute_error(e)
     }
 
     /// Time since the start of the absolute time `t`. Where a double cannot tell the
@@ -387,7 +404,7 @@ impl Model {
         const LATTICE: f64 = 1e-6;
         let elapsed = t - self.start_time;
         // Neither is NaN (`ulp` of a non-finite time is infinite): a plain comparison.
-        let start_resolution = config::ulp(self.start_time);
+        let start_resolution = self.start_resolution;
         let clock = 2.0
             * if resolution >= start_resolution {
                 resolution
@@ -423,22 +440,33 @@ impl Model {
         self.sim.follow_body(cfg, external);
         let result = self.sim.advance(cfg, elapsed_end, external);
         self.sim.follow_body(cfg, external);
-        self.outputs_after_step =
-            leave_outputs && result.is_ok() && outputs::step_end(&self.sim).is_some();
+        // The common end, in line: the step ran, and its outputs wait for the first read.
+        if let Ok(substeps) = result
+            && leave_outputs
+            && outputs::step_end(&self.sim).is_some()
+        {
+            self.outputs_after_step = true;
+            self.end_input_derivatives();
+            return Ok(substeps);
+        }
+        // Otherwise the outputs are made now: for a read at once, or after a failure (then
+        // they describe the last valid state).
+        self.outputs_after_step = false;
         let result = result.and_then(|substeps| {
-            if self.outputs_after_step {
-                return Ok(substeps);
-            }
             outputs::update_after_step(cfg, &self.sim, external, &mut self.variables)
                 .map(|()| substeps)
         });
         if result.is_err() {
-            // Outputs describe the last valid state.
             let _ = outputs::update(cfg, &self.sim, external, &mut self.variables);
         }
-        // Input derivatives describe one step; the next one holds unless they are set again.
-        self.restore_input_derivatives([[0.0; 2]; REAL_INPUTS.len()]);
+        self.end_input_derivatives();
         result
+    }
+
+    /// Input derivatives describe one step; the next one holds unless they are set again.
+    #[inline(always)]
+    fn end_input_derivatives(&mut self) {
+        self.restore_input_derivatives([[0.0; 2]; REAL_INPUTS.len()]);
     }
 
     /// The Real inputs, with their derivatives, anchored at `t0` s since the start.

@@ -126,7 +126,7 @@ impl Model {
                 }
             }
         }
-        m.start_time = fields.real("model.start_time")?;
+        m.set_start_time(fields.real("model.start_time")?);
         m.stop_time = fields
             .boolean("model.stop_time_defined")?
             .then_some(fields.real("model.stop_time")?);
