@@ -488,8 +488,10 @@ impl Simulation {
     }
 
     /// Integrates to `t_end` (s since the start); returns the number of substeps taken. A
-    /// Discard's `last_successful_time` is in time since the start, too.
+    /// Discard's `last_successful_time` is in time since the start, too. Inlined into the
+    /// FMI layers' doStep (a call and its spills cost more than the layer's checks).
     #[cfg_attr(feature = "trivial-model", allow(dead_code))]
+    #[inline(always)]
     pub fn advance(
         &mut self,
         cfg: &Config,
