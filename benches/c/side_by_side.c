@@ -3,9 +3,9 @@
 // each and runs rounds of QN fmi2DoStep(QH) calls on each in turn (with QGET, each followed by
 // fmi2GetReal of the output with that value reference, as a master's step; with QGETI too,
 // preceded by fmi2GetInteger of the Integer with that reference, e.g. 55 comfortLevel); prints
-// each build's minimum over the rounds (ns per step) and the ratio B/A. Run it in both orders (the build loaded first may
-// read faster) and take the geometric mean of B/A and A/B. CPU time of the thread, not wall
-// time: the machine may be shared.
+// each build's minimum over the rounds (ns per step), the ratio B/A, and the medians. Run it
+// in both orders (the build loaded first may read faster) and take the geometric mean of B/A
+// and A/B. CPU time of the thread, not wall time: the machine may be shared.
 //
 //   gcc -O2 -o side_by_side benches/c/side_by_side.c -ldl
 //   [QCFG="roadSource airSpring evaluation"] [QH=0.001] [QN=10000] [QGET=39 [QGETI=55]]
@@ -15,6 +15,11 @@
 // roadSource (1 internal, 2 external), airSpring (1 nonlinear, 2 linear) and evaluation (1/0)
 // by their value references in modelDescription/quarter_car.xml.
 #include "fmu_driver.h"
+
+static int by_value(const void *x, const void *y) {
+  double a = *(const double *)x, b = *(const double *)y;
+  return (a > b) - (a < b);
+}
 
 int main(int argc, char **argv) {
   if (argc < 3) { fprintf(stderr, "usage: %s A.so B.so [rounds]\n", argv[0]); return 1; }
@@ -33,6 +38,7 @@ int main(int argc, char **argv) {
   int n = getenv("QN") ? atoi(getenv("QN")) : 10000;
   double h = getenv("QH") ? atof(getenv("QH")) : 1e-3;
   double best_a = 1e30, best_b = 1e30, t = 0;
+  double *all_a = malloc(rounds * sizeof(double)), *all_b = malloc(rounds * sizeof(double));
   for (int r = 0; r < rounds; r++) {
     double s0 = now();
     for (int i = 0; i < n; i++) {
@@ -50,8 +56,13 @@ int main(int argc, char **argv) {
     t += n * h;
     if (s1 - s0 < best_a) best_a = s1 - s0;
     if (s2 - s1 < best_b) best_b = s2 - s1;
+    all_a[r] = s1 - s0;
+    all_b[r] = s2 - s1;
   }
-  printf("A %.1f ns  B %.1f ns per step (minimum of %d rounds of %d)  B/A %.3f\n", best_a / n,
-         best_b / n, rounds, n, best_b / best_a);
+  qsort(all_a, rounds, sizeof(double), by_value);
+  qsort(all_b, rounds, sizeof(double), by_value);
+  printf("A %.1f ns  B %.1f ns per step (minimum of %d rounds of %d)  B/A %.3f  medians A %.1f B %.1f\n",
+         best_a / n, best_b / n, rounds, n, best_b / best_a, all_a[rounds / 2] / n,
+         all_b[rounds / 2] / n);
   return sum != sum;  // the values are used (NaN would be a failure)
 }
