@@ -40,7 +40,7 @@ mod trivial;
 
 use std::sync::Arc;
 
-use crate::model_description::{Variables, vr};
+use crate::model_description::{Inputs, Variables, vr};
 
 pub use config::{
     COMMUNICATION_TOLERANCE_FRACTION, DEFAULT_ROAD_LENGTH, MAX_EXCITATION_STEP_PRODUCT,
@@ -329,6 +329,7 @@ impl Model {
     #[inline(always)]
     pub fn inputs_set(&mut self) {
         self.outputs_after_step = false;
+        sync_input_values(&self.variables.inputs, &mut self.external);
     }
 
     #[inline(always)]
@@ -426,15 +427,8 @@ impl Model {
     #[inline(always)]
     fn advance_to(&mut self, elapsed_end: f64, leave_outputs: bool) -> Result<usize, ModelError> {
         let cfg = self.config.as_deref().ok_or_else(not_initialized)?;
-        {
-            let (inputs, external) = (&self.variables.inputs, &mut self.external);
-            external.t0 = self.sim.time;
-            external.q[0] = inputs.q_in;
-            external.dq[0] = inputs.dq_in;
-            external.z_body[0] = inputs.z_body;
-            external.vz_body[0] = inputs.vz_body;
-            external.f_act[0] = inputs.F_act;
-        }
+        self.external.t0 = self.sim.time;
+        sync_input_values(&self.variables.inputs, &mut self.external);
         let external = &self.external;
         // A corner module's body states start the step where the body model says.
         self.sim.follow_body(cfg, external);
@@ -584,6 +578,30 @@ impl Model {
     /// The configuration, or `NotInitialized`.
     fn config(&self) -> Result<&Config, ModelError> {
         self.config.as_deref().ok_or_else(not_initialized)
+    }
+}
+
+/// The inputs' values as the first slots of their tracks (the values at the step's start),
+/// each stored only where it changed. Why: the fast lane reads two slots in one 16-byte load,
+/// and a load that spans an 8-byte store still in the store buffer cannot be forwarded from
+/// it: it waits for the store to retire (the external road's doStep was 11 % slower for its
+/// two such stores in the same call). The calls that set inputs sync the slots
+/// ([`Model::inputs_set`]), and the next call's registry compare-and-swap drains the store
+/// buffer before the step reads them; a step still stores whatever differs, so the slots
+/// are the inputs whichever way they were set.
+#[inline(always)]
+fn sync_input_values(inputs: &Inputs, external: &mut ExternalInputs) {
+    for (slot, value) in [
+        (&mut external.q[0], inputs.q_in),
+        (&mut external.dq[0], inputs.dq_in),
+        (&mut external.z_body[0], inputs.z_body),
+        (&mut external.vz_body[0], inputs.vz_body),
+        (&mut external.f_act[0], inputs.F_act),
+    ] {
+        // By the bits: -0 and +0 are different inputs to the polynomials' signs.
+        if slot.to_bits() != value.to_bits() {
+            *slot = value;
+        }
     }
 }
 
