@@ -162,8 +162,9 @@ pub fn real_input_index(value_reference: u32) -> Option<usize> {
 pub struct Model {
     pub variables: Variables,
     /// The Real inputs over the next step: the first and second time derivatives
-    /// ([`REAL_INPUTS`]; 0 = hold) set for it, kept here between steps; the values and the
-    /// anchor time are filled in when a step starts (the tracks are not copied per step).
+    /// ([`REAL_INPUTS`]; 0 = hold) set for it, kept here between steps; the values enter where
+    /// the inputs are set and are checked when a step starts ([`sync_input_values`]), and the
+    /// anchor time is filled in then (the tracks are not copied per step).
     external: ExternalInputs,
     start_time: f64,
     /// `ulp(start_time)`, the start's clock resolution (set with it: [`Self::set_start_time`]).
